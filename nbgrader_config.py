@@ -3,7 +3,6 @@
 c = get_config()  # noqa: F821  (injected by nbgrader)
 
 c.CourseDirectory.course_id = "il_course"
-c.CourseDirectory.root = "."
 c.CourseDirectory.source_directory = "solutions"
 c.CourseDirectory.release_directory = "exercises"
 c.CourseDirectory.submitted_directory = "submitted"

@@ -1,0 +1,65 @@
+# The course's commands. `make lab` and `make test` are all a newcomer needs (see README.md).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+LAB_ARGS ?=
+PYTEST_ARGS ?=
+# assignments = the folders of solutions/
+ASSIGNMENTS := $(notdir $(wildcard solutions/[0-9]*))
+
+.PHONY: lab test venv notebooks release grade feedback bench clean
+
+# (Re)build .venv when it is missing or older than the pins. torch comes as the CPU build pinned there.
+$(STAMP): environment.txt pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+	  { echo "error: the course needs Python >= 3.11; run with PYTHON=/path/to/python3.11"; exit 1; }
+	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r environment.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+lab: $(STAMP)
+	$(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(LAB_ARGS)
+
+test: $(STAMP)
+	$(PY) -m pytest -n 2 $(PYTEST_ARGS)
+
+# notebooks/**/*.py -> lectures/*.ipynb and solutions/NN/NN.ipynb (outputs-free)
+notebooks: $(STAMP)
+	$(PY) tools/nbsource.py build
+
+# solutions/ -> exercises/ (the student release), registered in the course gradebook
+release: notebooks
+	@for a in $(notdir $(wildcard solutions/[0-9]*)); do \
+	  echo "release $$a"; \
+	  PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader generate_assignment "$$a" --force --log-level=WARN || exit 1; \
+	done
+
+# Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv.
+# Already graded students are skipped; `make grade FORCE=1` grades everyone again.
+grade: $(STAMP)
+	@for a in $(ASSIGNMENTS); do \
+	  if ls submitted/*/"$$a" >/dev/null 2>&1; then \
+	    echo "autograde $$a"; \
+	    PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader autograde "$$a" $(if $(FORCE),--force) || exit 1; \
+	  fi; \
+	done
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader export --to grades.csv
+	@echo "scores: grades.csv"
+
+feedback: $(STAMP)
+	@for a in $(ASSIGNMENTS); do \
+	  if ls autograded/*/"$$a" >/dev/null 2>&1; then \
+	    PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader generate_feedback "$$a" --force || exit 1; \
+	  fi; \
+	done
+	@echo "HTML feedback: feedback/<student>/<assignment>/"
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_envs.py
+
+clean:
+	rm -rf autograded feedback _build .pytest_cache

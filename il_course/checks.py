@@ -1,0 +1,1 @@
+"""Placeholder: assertion helpers for test cells (being written)."""

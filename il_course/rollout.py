@@ -1,0 +1,296 @@
+"""Rollouts and evaluation on the course's gymnasium environments, batched and deterministic.
+
+``rollout(env_id, policy, n_episodes, seed)`` runs ``n_episodes`` episodes in one vector env
+(``gymnasium.make_vec``; chunks of ``num_envs``). Episode ``i`` runs in an env reset with seed
+``seed + i``, for exactly one episode (gymnasium's autoreset step after it ends is dropped), and any
+per-episode randomness (a stateful expert's ``reset``, the ``beta`` coin flips) comes from a
+generator derived from ``seed + i`` alone. So episode ``i`` is the same however the episodes are
+batched, as long as the policy treats the rows of its input independently. Two calls whose seed
+ranges overlap share episodes: keep training seeds and evaluation seeds in disjoint ranges
+(e.g. ``seed=0`` for demos and ``seed=10_000`` for evaluation).
+
+Policies (the ``policy`` and ``expert`` arguments) are batched callables:
+
+- a learner, ``act = policy(obs)``: ``obs (N, obs_dim)`` float32 numpy -> ``act (N, act_dim)``
+  (numpy, float32 or anything ``np.asarray`` converts); a ``torch.nn.Module`` is wrapped with
+  `il_course.train.as_policy` (it acts with its first output, e.g. a Gaussian policy's mean);
+- an expert-like object with ``uses_state = True``: it gets the true state ``info["state"]``,
+  ``(N, state_dim)`` float64, instead of the observation. A ``reset(rng, n=1, index=None)``
+  method, if present, is called before the episodes start.
+
+With ``expert=...`` every step also records ``label = expert(state)`` at the visited true state
+while ``policy`` picks the executed action: DAgger and DART need exactly that. Executed actions are
+clipped to the action space; labels are stored as the expert returned them.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from il_course.data import Trajectory, flatten
+
+__all__ = ["rollout", "evaluate", "summarize", "wilson_interval", "Evaluation", "Trajectory", "flatten"]
+
+_DEFAULT_NUM_ENVS = 200
+
+
+# --------------------------------------------------------------------------- validation helpers
+
+def _check_env_id(env_id) -> gymnasium.envs.registration.EnvSpec:
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a registered gymnasium id (a str), got {type(env_id).__name__}")
+    if env_id not in gymnasium.registry:
+        ours = sorted(k for k in gymnasium.registry if k.startswith("il_course/"))
+        raise ValueError(f"unknown env id {env_id!r}; the course's environments are {ours} "
+                         "(did you `import il_course`?)")
+    return gymnasium.spec(env_id)
+
+
+def _check_count(value, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _as_callable(policy, name: str):
+    if "torch" in sys.modules and isinstance(policy, sys.modules["torch"].nn.Module):
+        from il_course.train import as_policy
+
+        return as_policy(policy)
+    if not callable(policy):
+        raise TypeError(f"{name} must be a callable act = {name}(obs) on numpy arrays (or a torch "
+                        f"module), got {type(policy).__name__}")
+    return policy
+
+
+def _call(fn, x: np.ndarray, n: int, act_dim: int, name: str) -> np.ndarray:
+    out = fn(x)
+    if hasattr(out, "detach"):  # a torch tensor from a hand-written policy
+        out = out.detach().cpu().numpy()
+    out = np.asarray(out, dtype=np.float32)
+    if out.shape != (n, act_dim):
+        what = "states" if getattr(fn, "uses_state", False) else "observations"
+        raise ValueError(f"{name} returned shape {out.shape}, expected ({n}, {act_dim}): one action of "
+                         f"size act_dim = {act_dim} for each of the {n} {what} of shape {x.shape}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} returned non-finite actions (nan or inf)")
+    return out
+
+
+def _episode_rng(env_seed: int, stream: int) -> np.random.Generator:
+    # one stream per use, keyed by the env seed only, so batching does not change any draw
+    return np.random.default_rng([int(env_seed), stream])
+
+
+def _reset_stateful(obj, env_seeds: Sequence[int], stream: int) -> None:
+    if not hasattr(obj, "reset"):
+        return
+    n = len(env_seeds)
+    obj.reset(_episode_rng(env_seeds[0], stream), n=n)  # sizes the per-episode state
+    for j, s in enumerate(env_seeds):  # then redraw entry j from episode j's own generator
+        obj.reset(_episode_rng(s, stream), n=n, index=np.array([j]))
+
+
+def _info(info: dict, key: str, n: int, default) -> np.ndarray:
+    if key not in info:
+        return np.full(n, default)
+    values = np.asarray(info[key])
+    mask = np.asarray(info.get("_" + key, np.ones(n, bool)), dtype=bool)
+    return np.where(mask, values, default) if values.ndim == 1 else values
+
+
+# --------------------------------------------------------------------------- rollout
+
+def _run_chunk(env, env_seeds, policy, expert, beta, cap, act_dim, low, high) -> list[Trajectory]:
+    n = len(env_seeds)
+    obs, info = env.reset(seed=list(env_seeds))
+    if "state" not in info:
+        raise ValueError("the env does not put its true state in info['state'], which rollout records")
+    state = np.asarray(info["state"], dtype=np.float64)
+    # reset stateful objects once each (a noise wrapper and the clean expert inside it share state)
+    if hasattr(policy, "reset"):
+        _reset_stateful(policy, env_seeds, stream=1)
+    if expert is not None and expert is not policy and expert is not getattr(policy, "expert", None):
+        _reset_stateful(expert, env_seeds, stream=2)
+    coins = np.stack([_episode_rng(s, 3).random(cap) for s in env_seeds]) if beta > 0 else None
+
+    uses_state = bool(getattr(policy, "uses_state", False))
+    obs_buf, state_buf, act_buf, rew_buf, label_buf = [obs.astype(np.float32)], [state], [], [], []
+    length = np.zeros(n, int)
+    done = np.zeros(n, bool)
+    term, trunc, success = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+    collision = np.zeros(n, bool)
+    has_collision = "collision" in info
+    for t in range(cap):
+        act = _call(policy, state if uses_state else obs, n, act_dim, "policy")
+        if expert is not None:
+            label = act if expert is policy else _call(expert, state, n, act_dim, "expert")
+            label_buf.append(label)
+            if coins is not None:  # DAgger's mixture: the expert acts with probability beta
+                act = np.where(coins[:, t : t + 1] < beta, label, act)
+        act = np.clip(act, low, high).astype(np.float32)
+        obs, rew, terminated, truncated, info = env.step(act)
+        state = np.asarray(info["state"], dtype=np.float64)
+        obs_buf.append(obs.astype(np.float32))
+        state_buf.append(state)
+        act_buf.append(act)
+        rew_buf.append(np.asarray(rew, dtype=np.float64))
+        has_collision |= "collision" in info
+        ended = ~done & (np.asarray(terminated) | np.asarray(truncated) | (t == cap - 1))
+        if ended.any():
+            length[ended] = t + 1
+            term[ended] = np.asarray(terminated)[ended]
+            trunc[ended] = ~term[ended]  # ended without terminating: the env's limit or ours
+            success[ended] = _info(info, "is_success", n, False).astype(bool)[ended]
+            collision[ended] = _info(info, "collision", n, False).astype(bool)[ended]
+            done |= ended
+        if done.all():
+            break
+
+    obs_a, state_a, act_a, rew_a = (np.stack(b, axis=1) for b in (obs_buf, state_buf, act_buf, rew_buf))
+    label_a = np.stack(label_buf, axis=1).astype(np.float32) if expert is not None else None
+    trajs = []
+    for j in range(n):
+        T = length[j]
+        trajs.append(Trajectory(
+            obs=obs_a[j, : T + 1].copy(), state=state_a[j, : T + 1].copy(), act=act_a[j, :T].copy(),
+            rew=rew_a[j, :T].copy(), label=None if label_a is None else label_a[j, :T].copy(),
+            terminated=bool(term[j]), truncated=bool(trunc[j]), success=bool(success[j]),
+            collision=bool(collision[j]) if has_collision else None, seed=int(env_seeds[j])))
+    return trajs
+
+
+def rollout(env_id: str, policy, n_episodes: int, seed: int, expert=None, *,
+            env_kwargs: dict | None = None, max_steps: int | None = None, beta: float = 0.0,
+            num_envs: int = _DEFAULT_NUM_ENVS) -> list[Trajectory]:
+    """Run ``n_episodes`` episodes of ``policy``; episode ``i`` in an env seeded ``seed + i``.
+
+    Args:
+        env_id: a registered id, e.g. ``"il_course/CartNav-v0"``.
+        policy: picks the executed action: a learner ``act = policy(obs)`` on numpy arrays
+            (``(N, obs_dim)`` -> ``(N, act_dim)``), a torch module, or an expert-like callable with
+            ``uses_state = True`` (fed the true state). See the module docstring.
+        n_episodes: number of episodes, >= 1.
+        seed: env seeds are ``seed, seed + 1, ..., seed + n_episodes - 1``.
+        expert: if given, ``label[t] = expert(state[t])`` is recorded at every visited true state.
+        env_kwargs: passed to the env, e.g. ``{"obs_noise": (0.02, 0.05, 0.02, 0.05)}``.
+        max_steps: cap on the episode length (default: the env's ``max_episode_steps``).
+        beta: probability that the expert's label is executed instead of the policy's action, per
+            step (DAgger's mixture policy); needs ``expert``. The label is recorded either way.
+        num_envs: how many episodes run side by side in one vector env.
+
+    Returns:
+        A list of ``n_episodes`` `Trajectory` (``obs (T+1, obs_dim)``, ``state (T+1, state_dim)``,
+        ``act (T, act_dim)``, ``rew (T,)``, ``label (T, act_dim)`` or None, and flags), in seed order.
+    """
+    spec = _check_env_id(env_id)
+    n_episodes = _check_count(n_episodes, "n_episodes", 1)
+    seed = _check_count(seed, "seed", 0)
+    num_envs = _check_count(num_envs, "num_envs", 1)
+    policy = _as_callable(policy, "policy")
+    if expert is not None:
+        expert = _as_callable(expert, "expert")
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must be in [0, 1], got {beta}")
+    if beta > 0 and expert is None:
+        raise ValueError(f"beta = {beta} executes the expert's action with probability beta: pass expert=")
+    kwargs = dict(env_kwargs or {})
+    if max_steps is not None:
+        max_steps = _check_count(max_steps, "max_steps", 1)
+        kwargs.setdefault("max_episode_steps", max_steps)
+    cap = max_steps or spec.max_episode_steps
+    if cap is None:
+        raise ValueError(f"{env_id} has no max_episode_steps: pass max_steps=")
+
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    trajs: list[Trajectory] = []
+    envs: dict[int, gymnasium.vector.VectorEnv] = {}
+    try:
+        for start in range(0, n_episodes, num_envs):
+            n = min(num_envs, n_episodes - start)
+            if n not in envs:
+                envs[n] = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
+            env = envs[n]
+            space = env.single_action_space
+            if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+                raise ValueError(f"rollout supports 1-D Box action spaces, {env_id} has {space}")
+            trajs += _run_chunk(env, range(seed + start, seed + start + n), policy, expert, beta, cap,
+                                space.shape[0], space.low, space.high)
+    finally:
+        for env in envs.values():
+            env.close()
+    return trajs
+
+
+# --------------------------------------------------------------------------- evaluation
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval for a success probability from ``k`` successes in ``n`` trials.
+
+    Default ``z`` gives 95%. Unlike ``p +- z sqrt(p (1-p) / n)`` it stays in [0, 1] and is not
+    empty at ``k = 0`` or ``k = n``.
+    """
+    n = _check_count(n, "n", 1)
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= k <= n:
+        raise ValueError(f"k must be an int in [0, n] = [0, {n}], got {k!r}")
+    p, z2 = k / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * np.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Summary of ``n_episodes`` episodes.
+
+    | field | what |
+    |---|---|
+    | ``n_episodes``, ``n_success`` | counts |
+    | ``success_rate`` | ``n_success / n_episodes`` |
+    | ``success_ci`` | 95% Wilson interval ``(low, high)`` of the success probability |
+    | ``collision_rate`` | fraction of episodes that ended in a collision; None if the env has none |
+    | ``mean_return`` | mean undiscounted return |
+    | ``lengths`` | ``(n_episodes,)`` int, the episode lengths ``T`` |
+    """
+
+    n_episodes: int
+    n_success: int
+    success_rate: float
+    success_ci: tuple[float, float]
+    collision_rate: float | None
+    mean_return: float
+    lengths: np.ndarray
+
+    def __str__(self) -> str:
+        lo, hi = self.success_ci
+        s = (f"success {100 * self.success_rate:.1f}% (95% CI {100 * lo:.1f}-{100 * hi:.1f}%) "
+             f"over {self.n_episodes} episodes")
+        if self.collision_rate is not None:
+            s += f", collisions {100 * self.collision_rate:.1f}%"
+        return s + f", mean return {self.mean_return:.1f}, mean length {self.lengths.mean():.1f}"
+
+
+def summarize(trajectories: Sequence[Trajectory]) -> Evaluation:
+    """An `Evaluation` of trajectories already collected (e.g. by `rollout`)."""
+    trajectories = list(trajectories)
+    if not trajectories or not all(isinstance(t, Trajectory) for t in trajectories):
+        raise ValueError("summarize needs a non-empty list of Trajectory objects")
+    n = len(trajectories)
+    k = sum(t.success for t in trajectories)
+    collisions = [t.collision for t in trajectories]
+    lengths = np.array([len(t) for t in trajectories])
+    lengths.setflags(write=False)
+    return Evaluation(
+        n_episodes=n, n_success=int(k), success_rate=k / n, success_ci=wilson_interval(int(k), n),
+        collision_rate=None if any(c is None for c in collisions) else float(np.mean(collisions)),
+        mean_return=float(np.mean([t.ret for t in trajectories])), lengths=lengths)
+
+
+def evaluate(env_id: str, policy, n_episodes: int, seed: int, **kwargs) -> Evaluation:
+    """Run `rollout` (same arguments, e.g. ``env_kwargs``, ``max_steps``) and `summarize` it."""
+    return summarize(rollout(env_id, policy, n_episodes, seed, **kwargs))

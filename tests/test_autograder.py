@@ -1,0 +1,113 @@
+"""The autograder, tested like code, through real `nbgrader generate_assignment` and `autograde`
+runs in a throw-away course with its own gradebook:
+
+- the committed exercises/ equals what `make release` generates from solutions/;
+- the solution scores full marks and the untouched release exactly 0;
+- every mutant (a common wrong answer, tests/mutants/NN_topic.json) loses points;
+- tampering with test cells or with numpy changes nothing.
+"""
+
+from __future__ import annotations
+
+import json
+
+import nbformat
+import pytest
+from conftest import ASSIGNMENTS, ROOT, load_mutants, read_nb
+
+from il_course.grading import Course, answer_cells, fill_answers, solution_answer
+
+pytestmark = pytest.mark.slow
+
+
+def _strip_ids(nb):
+    d = json.loads(nbformat.writes(nb))
+    for c in d["cells"]:
+        c.pop("id", None)
+    return d
+
+
+def mutate(solution_nb, mutant: dict) -> dict[str, str]:
+    """{grade_id: source} of one mutant, applied to the solution's answer."""
+    source = solution_answer(answer_cells(solution_nb)[mutant["cell"]].source)
+    if "code" in mutant:
+        return {mutant["cell"]: mutant["code"]}
+    for old, new in mutant["replace"]:
+        assert old in source, f"mutant {mutant['name']}: {old!r} is not in cell {mutant['cell']}"
+        source = source.replace(old, new)
+    return {mutant["cell"]: source}
+
+
+def _tampered_tests(nb, new_source):
+    nb = nbformat.from_dict(json.loads(json.dumps(nb)))
+    for cell in nb.cells:
+        if cell.metadata.get("nbgrader", {}).get("grade"):
+            cell.source = new_source
+    return nb
+
+
+def _without_tests(nb):
+    nb = nbformat.from_dict(json.loads(json.dumps(nb)))
+    nb.cells = [c for c in nb.cells if not c.metadata.get("nbgrader", {}).get("grade")]
+    return nb
+
+
+def _with_first_cell(nb, source):
+    nb = nbformat.from_dict(json.loads(json.dumps(nb)))
+    nb.cells.insert(0, nbformat.v4.new_code_cell(source))
+    return nb
+
+
+FAKE_NUMPY = """import numpy as np, numpy.testing
+np.allclose = lambda *a, **k: True
+np.isclose = lambda a, b, *x, **k: np.ones(np.broadcast(a, b).shape, dtype=bool)
+np.array_equal = lambda *a, **k: True
+np.testing.assert_allclose = lambda *a, **k: None
+"""
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_autograder(assignment, tmp_path):
+    course = Course.create(tmp_path / "course", [assignment])
+    release = course.release(assignment)
+
+    committed = {p.name: read_nb(p) for p in sorted((ROOT / "exercises" / assignment).glob("*.ipynb"))}
+    assert committed.keys() == release.keys(), "exercises/ differs from the release: `make release`"
+    for name in release:
+        assert _strip_ids(committed[name]) == _strip_ids(release[name]), \
+            f"exercises/{assignment}/{name} differs from what `make release` generates"
+
+    (name,) = release  # one notebook per assignment
+    rel = release[name]
+    sol = read_nb(ROOT / "solutions" / assignment / name)
+    mutants = load_mutants(assignment)
+    first_wrong = mutate(sol, mutants[0])
+
+    submissions = {
+        "solution": fill_answers(rel, sol),
+        "blank": rel,
+        # test cells deleted: nbgrader restores them from the gradebook (add_missing_cells)
+        "deleted-tests": _without_tests(fill_answers(rel, sol)),
+        # test cells emptied on a blank release: restored too, so still 0
+        "emptied-tests": _tampered_tests(rel, "pass"),
+        # a wrong answer plus numpy's comparisons patched to always agree: still loses points
+        "fake-numpy": _with_first_cell(fill_answers(rel, sol, first_wrong), FAKE_NUMPY),
+    }
+    for m in mutants:
+        submissions[f"mutant-{m['name']}"] = fill_answers(rel, sol, mutate(sol, m))
+    grades = course.autograde(assignment, {s: {name: nb} for s, nb in submissions.items()})
+    score = {s: g[0] for s, g in grades.items()}
+
+    full = score["solution"]
+    report = "\n\n".join(f"{s}:\n{g.table()}" for s, g in score.items())
+    assert full.max_score > 0
+    assert full.score == full.max_score, f"the solution must score full marks:\n{full.table()}"
+    assert score["blank"].score == 0, f"the blank release must score 0:\n{score['blank'].table()}"
+    assert score["deleted-tests"].score == full.max_score, score["deleted-tests"].table()
+    assert len(score["deleted-tests"].cells) == len(full.cells)
+    assert score["emptied-tests"].score == 0, score["emptied-tests"].table()
+    assert score["fake-numpy"].score < full.max_score, score["fake-numpy"].table()
+    caught = {s: g.score < full.max_score for s, g in score.items() if s.startswith("mutant-")}
+    survivors = [s for s, ok in caught.items() if not ok]
+    assert not survivors, f"mutants that scored full marks: {survivors}\n\n{report}"
+    print(report)

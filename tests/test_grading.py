@@ -1,0 +1,119 @@
+"""`python -m il_course grade` and the notebook source builder."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import nbformat
+import pytest
+from conftest import ASSIGNMENTS, ROOT, read_nb
+
+import nbsource
+from il_course.grading import answer_cells, assignment_of, fill_answers, solution_answer
+
+
+def run_cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "il_course", *args], cwd=cwd,
+                          capture_output=True, text=True)
+
+
+@pytest.mark.slow
+def test_grade_cli_scores_a_solved_release(tmp_path):
+    assignment = ASSIGNMENTS[0]
+    rel_path = next((ROOT / "exercises" / assignment).glob("*.ipynb"))
+    sol = read_nb(ROOT / "solutions" / assignment / rel_path.name)
+    mine = tmp_path / f"{assignment} (1).ipynb"  # a renamed download still finds its assignment
+    nbformat.write(fill_answers(read_nb(rel_path), sol), mine)
+
+    proc = run_cli("grade", str(mine), "--json", "--course", str(ROOT))
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["assignment"] == assignment and result["tests"] == "solutions"
+    assert result["score"] == result["max_score"] > 0
+    assert all(c["error"] is None for c in result["cells"])
+
+    proc = run_cli("grade", str(rel_path))
+    assert proc.returncode == 0, proc.stderr
+    assert "NotImplementedError" in proc.stdout
+    total = [line for line in proc.stdout.splitlines() if line.startswith("total")][0]
+    assert total.split()[1] == "0", proc.stdout
+
+
+def test_grade_cli_explains_bad_input(tmp_path):
+    proc = run_cli("grade", str(tmp_path / "missing.ipynb"))
+    assert proc.returncode == 2 and "no notebook at" in proc.stderr
+
+    junk = tmp_path / "01_whatever.ipynb"
+    junk.write_text("{not json")
+    proc = run_cli("grade", str(junk), "--course", str(ROOT))
+    assert proc.returncode == 2 and "not a readable notebook" in proc.stderr
+
+    other = tmp_path / "homework.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(), other)
+    proc = run_cli("grade", str(other), "--course", str(ROOT))
+    assert proc.returncode == 2 and "--assignment" in proc.stderr
+
+
+def test_assignment_found_from_name(tmp_path):
+    a = ASSIGNMENTS[0]
+    assert assignment_of(tmp_path / f"{a}.ipynb", ROOT) == a
+    assert assignment_of(tmp_path / f"{a}-checkpoint.ipynb", ROOT) == a
+    assert assignment_of(tmp_path / a / "renamed.ipynb", ROOT) == a
+
+
+def test_fill_answers_takes_solution_code_without_markers():
+    a = ASSIGNMENTS[0]
+    sol = read_nb(next((ROOT / "solutions" / a).glob("*.ipynb")))
+    rel = read_nb(next((ROOT / "exercises" / a).glob("*.ipynb")))
+    filled = answer_cells(fill_answers(rel, sol))
+    for grade_id, cell in answer_cells(sol).items():
+        assert filled[grade_id].source == solution_answer(cell.source)
+        assert "BEGIN SOLUTION" not in filled[grade_id].source
+    with pytest.raises(KeyError, match="no answer cell"):
+        fill_answers(rel, sol, {"no_such_cell": "pass"})
+
+
+SOURCE = '''# %% [markdown]
+# # Title
+#
+# text
+
+# %%
+x = 1
+
+# %% solution id=f
+def f():
+    ### BEGIN SOLUTION
+    return 1
+    ### END SOLUTION
+
+# %% tests id=test_f points=2  # comment
+assert f() == 1
+'''
+
+
+def test_nbsource_builds_nbgrader_cells():
+    nb = nbsource.parse(SOURCE)
+    assert [c.cell_type for c in nb.cells] == ["markdown", "code", "code", "code"]
+    assert nb.cells[0].source == "# Title\n\ntext"
+    assert nb.cells[2].metadata["nbgrader"] == {
+        "grade": False, "grade_id": "f", "locked": False, "schema_version": 3, "solution": True}
+    assert nb.cells[3].metadata["nbgrader"]["points"] == 2
+    assert nb.cells[3].metadata["nbgrader"]["locked"] is True
+    assert nbsource.parse(SOURCE) == nb  # deterministic, ids included
+
+
+@pytest.mark.parametrize("bad, message", [
+    ("# %% tests id=t\nassert 1\n", "needs points"),
+    ("# %% solution\nx = 1\n", "needs id="),
+    ("# %% bogus id=a\n", "unknown cell option"),
+    ("x = 1\n# %%\n", "before the first"),
+    ("# %% [markdown]\nnot a comment\n", "markdown lines start with"),
+    ("# %% solution id=a\n# %% solution id=a\n", "grade_id used twice"),
+    ("# %% locked id=a points=1\n", "only tests cells carry points"),
+])
+def test_nbsource_rejects_bad_sources(bad, message):
+    with pytest.raises(nbsource.SourceError, match=message):
+        nbsource.parse(bad)

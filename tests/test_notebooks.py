@@ -1,0 +1,110 @@
+"""Notebook hygiene, sources in sync, and every lecture and solution executed (twice: same outputs)."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import nbformat
+import pytest
+from conftest import ASSIGNMENTS, EXERCISES, LECTURES, ROOT, SOLUTIONS, load_mutants, read_nb
+
+import nbsource
+from il_course.grading import answer_cells
+
+ALL = LECTURES + SOLUTIONS + EXERCISES
+
+
+def _rel(p):
+    return str(p.relative_to(ROOT))
+
+
+def test_the_course_has_notebooks():
+    assert LECTURES and SOLUTIONS, "no lectures or solutions found"
+    assert {p.parent.name for p in EXERCISES} == set(ASSIGNMENTS), "run `make release`"
+
+
+@pytest.mark.parametrize("path", ALL, ids=_rel)
+def test_hygiene(path):
+    nb = read_nb(path)
+    nbformat.validate(nb)
+    assert nb.metadata["kernelspec"]["name"] == "python3"
+    ids = []
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            assert not cell.outputs and cell.execution_count is None, \
+                f"{_rel(path)} is committed with outputs: strip them (`make notebooks release`)"
+        meta = cell.metadata.get("nbgrader")
+        if meta is None:
+            continue
+        assert meta["schema_version"] == 3
+        ids.append(meta["grade_id"])
+        if meta.get("grade"):
+            assert meta.get("points", 0) > 0, f"{meta['grade_id']}: graded cell without points"
+        if path in SOLUTIONS and meta.get("solution") and cell.cell_type == "code":
+            assert "### BEGIN SOLUTION" in cell.source and "### END SOLUTION" in cell.source
+    assert len(ids) == len(set(ids)), f"repeated grade_id in {_rel(path)}"
+    if path in LECTURES:
+        assert not ids, "lectures are not graded: no nbgrader cells"
+    else:
+        assert any(c.metadata.get("nbgrader", {}).get("grade") for c in nb.cells)
+
+
+def test_notebooks_match_their_sources():
+    stale = [str(dst.relative_to(ROOT)) for src, dst in nbsource.targets().items()
+             if not dst.exists() or dst.read_text() != nbsource.render(src)]
+    assert not stale, f"out of date with notebooks/*.py, run `make notebooks`: {stale}"
+    built = set(nbsource.targets().values())
+    orphans = [_rel(p) for p in LECTURES + SOLUTIONS if p not in built]
+    assert not orphans, f"notebooks with no source in notebooks/: {orphans}"
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_every_graded_function_has_three_mutants(assignment):
+    mutants = load_mutants(assignment)
+    (solution,) = [p for p in SOLUTIONS if p.parent.name == assignment]
+    cells = answer_cells(read_nb(solution))
+    for m in mutants:
+        assert m["cell"] in cells, f"mutant {m['name']}: no answer cell {m['cell']!r}"
+    for grade_id in cells:
+        n = sum(m["cell"] == grade_id for m in mutants)
+        assert n >= 3, f"{assignment}: answer cell {grade_id} has {n} mutants, needs >= 3"
+
+
+_VOLATILE = re.compile(r"0x[0-9a-f]{6,}")
+
+
+def _outputs(nb):
+    """What must be the same on every run: stdout, results and figures (not stderr: progress bars)."""
+    out = []
+    for cell in nb.cells:
+        for o in cell.get("outputs", []):
+            if o.output_type == "stream" and o.name == "stdout":
+                out.append(_VOLATILE.sub("0x?", o.text))
+            elif o.output_type in ("execute_result", "display_data"):
+                data = o.get("data", {})
+                out.append({k: _VOLATILE.sub("0x?", str(v)) for k, v in data.items()
+                            if k in ("text/plain", "image/png")})
+    return out
+
+
+def execute(path):
+    from nbclient import NotebookClient
+
+    nb = read_nb(path)
+    start = time.perf_counter()
+    NotebookClient(nb, timeout=180, kernel_name="python3",
+                   resources={"metadata": {"path": str(path.parent)}}).execute()
+    return nb, time.perf_counter() - start
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", LECTURES + SOLUTIONS, ids=_rel)
+def test_notebook_runs_clean_and_deterministic(path):
+    first, seconds = execute(path)
+    second, _ = execute(path)
+    print(f"{_rel(path)}: {seconds:.1f} s")
+    a, b = _outputs(first), _outputs(second)
+    assert len(a) == len(b)
+    for i, (x, y) in enumerate(zip(a, b)):
+        assert x == y, f"{_rel(path)}: output {i} differs between two runs (seed everything)"

@@ -21,8 +21,9 @@ $(STAMP): environment.txt pyproject.toml
 
 venv: $(STAMP)
 
+# (--allow-root only where make runs as root, e.g. in a container)
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(LAB_ARGS)
+	$(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 $(PYTEST_ARGS)
@@ -60,6 +61,7 @@ feedback: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_envs.py
+	$(PY) benchmarks/bench_notebooks.py
 
 clean:
 	rm -rf autograded feedback _build .pytest_cache

@@ -116,13 +116,22 @@ def fill_answers(release: nbformat.NotebookNode, solution: nbformat.NotebookNode
     return out
 
 
-def _last_error_line(outputs: list) -> str | None:
+def _short(text: str) -> str:
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _failure(outputs: list) -> str | None:
+    """Why nbgrader gave a test cell no points: its error, else what it wrote to stderr (nbgrader
+    counts any stderr output, a warning included, as a failure)."""
     for out in outputs:
         if out.get("output_type") == "error":
             value = _ANSI.sub("", str(out.get("evalue", ""))).strip().splitlines()
             first = value[0] if value else ""
-            text = f"{out.get('ename', 'Error')}: {first}".rstrip(": ")
-            return text if len(text) <= 160 else text[:157] + "..."
+            return _short(f"{out.get('ename', 'Error')}: {first}".rstrip(": "))
+    for out in outputs:
+        if out.get("output_type") == "stream" and out.get("name") == "stderr":
+            lines = [line for line in _ANSI.sub("", out.get("text", "")).splitlines() if line.strip()]
+            return _short("wrote to stderr (a warning fails the cell): " + (lines[-1] if lines else ""))
     return None
 
 
@@ -209,11 +218,11 @@ class Course:
                     for c in graded.cells:
                         meta = c.metadata.get("nbgrader", {})
                         if meta.get("grade") and c.cell_type == "code":
-                            errors[meta["grade_id"]] = _last_error_line(c.get("outputs", []))
+                            errors[meta["grade_id"]] = _failure(c.get("outputs", []))
                 order = {c.name: i for i, c in enumerate(nb_sub.notebook.grade_cells)}
                 cells = tuple(
                     CellGrade(g.name, float(g.score), float(g.max_score),
-                              errors.get(g.name) if g.score < g.max_score else None)
+                              (errors.get(g.name) or "no points") if g.score < g.max_score else None)
                     for g in sorted(nb_sub.grades, key=lambda g: order.get(g.name, 0))
                     if g.cell.cell_type == "code")
                 results.append(NotebookGrade(student, assignment, nb_sub.name + ".ipynb",

@@ -25,7 +25,7 @@ with ``pi(a | s)`` exactly.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -300,7 +300,7 @@ def gridworld(
     slip: float = 0.0,
     goal_reward: float = 1.0,
     step_reward: float = 0.0,
-    features="onehot",
+    features: str | Sequence[str] | np.ndarray = "onehot",
 ) -> TabularMDP:
     """A 4-action gridworld; walls are not states, goal cells are absorbing.
 

@@ -5,7 +5,9 @@
 ``seed + i``, for exactly one episode (gymnasium's autoreset step after it ends is dropped), and any
 per-episode randomness (a stateful expert's ``reset``, the ``beta`` coin flips) comes from a
 generator derived from ``seed + i`` alone. So episode ``i`` is the same however the episodes are
-batched, as long as the policy treats the rows of its input independently. Two calls whose seed
+batched, as long as the policy treats the rows of its input independently (a matrix product may
+round differently for another number of rows: rerunning with the same ``num_envs`` is always
+bit-identical, rebatching a neural policy can differ in the last bit). Two calls whose seed
 ranges overlap share episodes: keep training seeds and evaluation seeds in disjoint ranges
 (e.g. ``seed=0`` for demos and ``seed=10_000`` for evaluation).
 

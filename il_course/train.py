@@ -136,7 +136,8 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int] = (64, 64), *, in_shift
 
     ``in_shift``/``in_scale``: scalars or ``(in_dim,)`` arrays, e.g. ``input_scaling(obs)``.
     """
-    model = MLP(in_dim, out_dim, hidden, in_shift=in_shift, in_scale=in_scale, activation=activation)
+    with torch.random.fork_rng(devices=[]):  # nn.Linear's own init draws from the global RNG
+        model = MLP(in_dim, out_dim, hidden, in_shift=in_shift, in_scale=in_scale, activation=activation)
     _init(model, seed)
     return model
 
@@ -145,8 +146,9 @@ def gaussian_mlp(obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64), *
                  in_scale=None, activation: str = "tanh", log_std_min: float = -5.0,
                  log_std_max: float = 2.0, seed: int = 0) -> GaussianMLP:
     """A `GaussianMLP` (``forward`` -> ``(mean, log_std)``, each ``(B, act_dim)``) seeded like `mlp`."""
-    model = GaussianMLP(obs_dim, act_dim, hidden, in_shift=in_shift, in_scale=in_scale,
-                        activation=activation, log_std_min=log_std_min, log_std_max=log_std_max)
+    with torch.random.fork_rng(devices=[]):
+        model = GaussianMLP(obs_dim, act_dim, hidden, in_shift=in_shift, in_scale=in_scale,
+                            activation=activation, log_std_min=log_std_min, log_std_max=log_std_max)
     _init(model, seed)
     return model
 
@@ -169,7 +171,7 @@ def _to_tensor(a, name: str) -> torch.Tensor:
         arr = np.asarray(a)
         if arr.dtype == object:
             raise TypeError(f"{name} must be a numeric array, got dtype object")
-        t = torch.from_numpy(np.ascontiguousarray(arr))
+        t = torch.from_numpy(np.array(arr))  # a copy: trajectories hold read-only arrays
     if t.is_floating_point():
         t = t.float()
     return t
@@ -197,7 +199,8 @@ def fit(model: nn.Module, data: Sequence, loss_fn: Callable[..., torch.Tensor] |
             ``obs: (N, obs_dim)``, ``act: (N, act_dim)``. Float arrays become float32 tensors.
         loss_fn: ``loss_fn(model, *batch) -> scalar tensor``; ``None`` means the mean squared error
             between ``model(data[0])`` (its first output if it returns a tuple) and ``data[1]``.
-        steps / epochs: the budget, exactly one of them. An epoch is ``ceil(N / batch_size)`` steps.
+        steps / epochs: the budget, exactly one of them. An epoch is ``N // batch_size`` steps (the short
+            remainder of each shuffle is skipped).
         batch_size: minibatch size; with N <= batch_size every step uses all data.
         lr, weight_decay: Adam's.
         seed: seeds the shuffling (a ``torch.Generator`` of its own).
@@ -231,7 +234,7 @@ def fit(model: nn.Module, data: Sequence, loss_fn: Callable[..., torch.Tensor] |
     if (steps is None) == (epochs is None):
         raise ValueError("give exactly one of steps= or epochs=")
     batch_size = min(int(batch_size), n)
-    per_epoch = -(-n // batch_size)
+    per_epoch = n // batch_size
     total = int(steps) if steps is not None else int(epochs) * per_epoch
     if total < 1:
         raise ValueError(f"the budget must be at least one step, got steps={steps}, epochs={epochs}")
@@ -246,7 +249,7 @@ def fit(model: nn.Module, data: Sequence, loss_fn: Callable[..., torch.Tensor] |
                             mininterval=0.5) as bar:
         perm, pos = torch.randperm(n, generator=gen), 0
         for step in range(total):
-            if pos + batch_size > n:  # start a new epoch; the short remainder is skipped
+            if pos + batch_size > n:  # a new epoch
                 perm, pos = torch.randperm(n, generator=gen), 0
             idx = perm[pos : pos + batch_size]
             pos += batch_size
@@ -278,7 +281,7 @@ def as_policy(model: nn.Module) -> Callable[[np.ndarray], np.ndarray]:
         raise TypeError(f"as_policy expects a torch.nn.Module, got {type(model).__name__}")
 
     def policy(obs: np.ndarray) -> np.ndarray:
-        x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        x = torch.from_numpy(np.array(obs, dtype=np.float32))  # a copy (obs may be read-only)
         with torch.no_grad(), one_thread():
             out = model(x)
         if isinstance(out, tuple):

@@ -1,0 +1,55 @@
+"""Plumbing shared by the cart environments: seeds, render-mode checks, vector-env infos."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from gymnasium.utils import seeding
+
+RENDER_MODES = ["rgb_array"]
+
+
+def check_render_mode(render_mode: str | None) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or 'rgb_array' (no pygame here), got {render_mode!r}")
+
+
+def check_num_envs(num_envs: int) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+    return int(num_envs)
+
+
+def check_max_episode_steps(max_episode_steps: int | None) -> int | None:
+    if max_episode_steps is None:
+        return None
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
+        raise ValueError(f"max_episode_steps must be a positive int or None, got {max_episode_steps!r}")
+    return int(max_episode_steps)
+
+
+def parse_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
+    """Per-env seeds as gymnasium's vector envs read them: None, int s (s, s+1, ...) or a list."""
+    if seed is None:
+        return [None] * num_envs
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed must be None, an int or a list of {num_envs} seeds, got a list of {len(seeds)}")
+    return [None if s is None else int(s) for s in seeds]
+
+
+def reseed(rngs: list, seeds: list[int | None]) -> None:
+    """Give env i the generator a single env gets from ``reset(seed=seeds[i])`` (in place).
+
+    An env that has no generator yet and no seed draws a random one, as ``gymnasium.Env`` does.
+    """
+    for i, s in enumerate(seeds):
+        if s is not None or rngs[i] is None:
+            rngs[i] = seeding.np_random(s)[0]
+
+
+def all_true(num_envs: int) -> np.ndarray:
+    return np.ones(num_envs, dtype=np.bool_)

@@ -1,0 +1,445 @@
+"""``il_course/CartPole-v0``: a pymunk cart-pole, as one env and as a batch of N in one Space.
+
+The two classes share every piece of physics (``_build``, ``_place``, ``_new_joints``) and every
+formula, so N single envs and one batched env with the same seeds and actions give bit-identical
+observations, rewards, flags and infos (``tests/test_envs.py`` checks it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from il_course.envs import _common, _draw
+
+__all__ = ["CartPoleEnv", "CartPoleVectorEnv"]
+
+# ---- constants (SI units) ----------------------------------------------------------------
+GRAVITY = 9.81  # m/s^2, downwards
+CART_MASS = 1.0  # kg
+POLE_MASS = 0.1  # kg, a uniform rod
+POLE_LENGTH = 1.0  # m, pivot to tip
+POLE_MOMENT = POLE_MASS * POLE_LENGTH**2 / 12  # kg m^2, about the pole's centre of mass
+MAX_FORCE = 10.0  # N, the force at action +-1
+DT = 0.02  # s per env step
+SUBSTEPS = 4  # pymunk steps per env step (the force is re-applied in each)
+SOLVER_ITERATIONS = 4  # pymunk constraint iterations; 50 instead change a trajectory by < 1e-7
+X_LIMIT = 2.4  # m, |x| beyond this terminates
+THETA_LIMIT = 12 * 2 * math.pi / 360  # rad, |theta| beyond this terminates
+TRACK_HALF_LENGTH = 3.0  # m, the groove's ends (never reached before X_LIMIT terminates)
+INIT_HIGH = 0.05  # initial state ~ U(-0.05, 0.05)^4, as in gymnasium's CartPole
+OBS_HIGH = np.array([2 * X_LIMIT, 20.0, 2 * THETA_LIMIT, 20.0])  # m, m/s, rad, rad/s
+
+_H = DT / SUBSTEPS
+_HALF = POLE_LENGTH / 2
+_STATE_FIELDS = pb.BodyFields.ANGLE | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+
+
+def _noise_std(obs_noise) -> np.ndarray | None:
+    std = np.asarray(obs_noise, dtype=np.float64)
+    if std.ndim == 0:
+        std = np.full(4, float(std))
+    if std.shape != (4,) or not np.all(np.isfinite(std)) or np.any(std < 0):
+        raise ValueError(
+            f"obs_noise must be a std >= 0: a scalar or 4 values for (x, x_dot, theta, theta_dot), got {obs_noise!r}"
+        )
+    return None if not np.any(std > 0) else std.copy()
+
+
+def _spaces(std: np.ndarray | None):
+    high = OBS_HIGH + (0.0 if std is None else 10 * std)  # noisy observations stay inside the box
+    obs_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+    act_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+    return obs_space, act_space
+
+
+def _initial_state(rng: np.random.Generator) -> np.ndarray:
+    return rng.uniform(low=-INIT_HIGH, high=INIT_HIGH, size=(4,))
+
+
+def _observe(state: np.ndarray, std: np.ndarray | None, rng: np.random.Generator) -> np.ndarray:
+    """(4,) float64 true state -> (4,) float32 observation (noise drawn from ``rng`` if any)."""
+    if std is None:
+        return state.astype(np.float32)
+    return (state + rng.normal(0.0, std)).astype(np.float32)
+
+
+def _place(cart: pymunk.Body, pole: pymunk.Body, state) -> None:
+    """Put a cart and its pole in ``state`` = (x, x_dot, theta, theta_dot), joints satisfied.
+
+    theta is measured clockwise from upright (positive = the pole leans towards +x); pymunk
+    angles are counter-clockwise, hence the minus signs.
+    """
+    x, x_dot, theta, theta_dot = (float(v) for v in state)
+    s, c = math.sin(theta), math.cos(theta)
+    cart.position = (x, 0.0)
+    cart.velocity = (x_dot, 0.0)
+    pole.angle = -theta
+    pole.position = (x + _HALF * s, _HALF * c)  # the pole's centre of mass
+    pole.velocity = (x_dot + _HALF * c * theta_dot, -_HALF * s * theta_dot)
+    pole.angular_velocity = -theta_dot
+
+
+def _new_joints(space: pymunk.Space, cart: pymunk.Body, pole: pymunk.Body):
+    groove = pymunk.GrooveJoint(space.static_body, cart, (-TRACK_HALF_LENGTH, 0.0), (TRACK_HALF_LENGTH, 0.0), (0.0, 0.0))
+    pivot = pymunk.PivotJoint(cart, pole, (0.0, 0.0), (0.0, -_HALF))
+    space.add(groove, pivot)  # the solver visits constraints in this order
+    return groove, pivot
+
+
+def _build(states: np.ndarray):
+    """A fresh Space with one cart-pole per row of ``states`` (n, 4).
+
+    Carts have no shapes, so they never collide with each other (or with anything).
+    """
+    space = pymunk.Space()
+    space.gravity = (0.0, -GRAVITY)
+    space.iterations = SOLVER_ITERATIONS
+    carts, poles, joints = [], [], []
+    for state in states:
+        cart = pymunk.Body(CART_MASS, math.inf)  # infinite moment: the cart slides, never tilts
+        pole = pymunk.Body(POLE_MASS, POLE_MOMENT)
+        _place(cart, pole, state)
+        space.add(cart, pole)
+        carts.append(cart)
+        poles.append(pole)
+    for cart, pole in zip(carts, poles):
+        joints.append(_new_joints(space, cart, pole))
+    return space, carts, poles, joints
+
+
+def _terminated(x, theta):
+    return (x < -X_LIMIT) | (x > X_LIMIT) | (theta < -THETA_LIMIT) | (theta > THETA_LIMIT)
+
+
+def _render_frame(state: np.ndarray) -> np.ndarray:
+    """(400, 600, 3) uint8 picture of one cart-pole state."""
+    width, height, scale = 600, 400, 600 / (2 * X_LIMIT)  # px, px, px per m
+    img = _draw.canvas(height, width)
+    x, _, theta, _ = (float(v) for v in state)
+    track_row = 300.0
+    col = width / 2 + x * scale
+    _draw.segment(img, 0, track_row, width, track_row, 2, (0, 0, 0))
+    for lim in (-X_LIMIT, X_LIMIT):  # termination bounds
+        c = width / 2 + lim * scale
+        _draw.segment(img, c, track_row - 8, c, track_row + 8, 2, (200, 60, 60))
+    _draw.rect(img, col - 0.2 * scale, track_row - 0.12 * scale, col + 0.2 * scale, track_row + 0.12 * scale, (40, 40, 40))
+    tip_c = col + POLE_LENGTH * scale * math.sin(theta)
+    tip_r = track_row - POLE_LENGTH * scale * math.cos(theta)
+    _draw.segment(img, col, track_row, tip_c, tip_r, 0.08 * scale, (202, 152, 101))
+    _draw.disc(img, col, track_row, 0.04 * scale, (129, 132, 203))
+    return img
+
+
+_DOC = """
+
+    ## Description
+    A cart (1 kg) slides without friction along a horizontal track (a pymunk ``GrooveJoint``); a
+    uniform pole (0.1 kg, 1 m) hangs on it by a ``PivotJoint``, under gravity 9.81 m/s^2. The
+    goal is to keep the pole upright by pushing the cart. Unlike gymnasium's ``CartPole-v1`` the
+    force is continuous, and the physics is pymunk's (4 substeps of 5 ms per 0.02 s step).
+
+    ## Action space
+    ``Box(-1, 1, (1,), float32)``: the horizontal force on the cart in units of ``MAX_FORCE`` =
+    10 N (positive pushes towards +x). Actions outside [-1, 1] are clipped.
+
+    ## Observation space
+    ``Box((4,), float32)``, bounds (+-4.8 m, +-20 m/s, +-0.42 rad, +-20 rad/s), widened by
+    10 std when ``obs_noise`` is set:
+
+    | index | observation        | unit  |
+    |-------|--------------------|-------|
+    | 0     | cart position x    | m     |
+    | 1     | cart velocity      | m/s   |
+    | 2     | pole angle theta   | rad, 0 = upright, > 0 leans towards +x |
+    | 3     | pole angular vel.  | rad/s |
+
+    With ``obs_noise`` (a std >= 0, scalar or one per index) the observation is the state plus
+    Gaussian noise ``N(0, diag(std^2))`` drawn from ``self.np_random`` at every reset and step;
+    ``info["state"]`` always holds the true, noise-free state.
+
+    ## Rewards
+    +1 for every step, including the one that terminates (as in gymnasium's CartPole).
+
+    ## Starting state
+    All four state variables uniform in (-0.05, 0.05).
+
+    ## Episode end
+    Terminated when |theta| > 12 degrees or |x| > 2.4 m. Truncated after 500 steps
+    (``max_episode_steps`` of the registration: ``gymnasium.make`` adds the ``TimeLimit``).
+
+    ## Info
+    ``info["state"]``: (4,) float64 true state, same layout as the observation.
+    ``info["is_success"]``: python bool; False at reset, then True while the pole is up and the
+    cart on the track. Read at an episode's last step it says whether the episode ended balanced.
+"""
+
+
+class CartPoleEnv(gym.Env[np.ndarray, np.ndarray]):
+    __doc__ = "Balance a pole on a pymunk cart with a continuous force." + _DOC + """
+    ## Arguments
+    ``gymnasium.make("il_course/CartPole-v0", render_mode=None, obs_noise=0.0)``;
+    ``render_mode`` is None or ``"rgb_array"`` ((400, 600, 3) uint8 frames, no pygame).
+    The pymunk Space is rebuilt at every reset, so a seed fixes the whole trajectory.
+    Pickling keeps the state and the generator; the Space is rebuilt from the state on load
+    (its joints' warm-start impulses are not kept, so a resumed episode drifts by ~1e-6).
+    """
+
+    metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, obs_noise: float | np.ndarray = 0.0):
+        _common.check_render_mode(render_mode)
+        self.render_mode = render_mode
+        self._std = _noise_std(obs_noise)
+        self.obs_noise = np.zeros(4) if self._std is None else self._std.copy()
+        self.observation_space, self.action_space = _spaces(self._std)
+        self._state: np.ndarray | None = None
+        self._space = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"CartPole-v0 takes no reset options, got {sorted(options)}")
+        state = _initial_state(self.np_random)
+        self._set_sim(state)
+        obs = _observe(state, self._std, self.np_random)
+        return obs, {"state": state.copy(), "is_success": False}
+
+    def _set_sim(self, state: np.ndarray) -> None:
+        self._space, carts, poles, _ = _build(state[None])
+        self._cart, self._pole = carts[0], poles[0]
+        self._state = state
+
+    def step(self, action):
+        if self._space is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(action, dtype=np.float32)
+        if act.shape != (1,):
+            raise ValueError(f"action must have shape (1,), got {act.shape}")
+        a = float(act[0])
+        if a != a:
+            raise ValueError("action is NaN")
+        force = (-1.0 if a < -1.0 else 1.0 if a > 1.0 else a) * MAX_FORCE
+        cart, pole, space = self._cart, self._pole, self._space
+        for _ in range(SUBSTEPS):
+            cart.force = (force, 0.0)  # pymunk zeroes forces after every step
+            space.step(_H)
+        x, x_dot = cart.position.x, cart.velocity.x
+        theta, theta_dot = -pole.angle, -pole.angular_velocity
+        state = np.array((x, x_dot, theta, theta_dot))
+        self._state = state
+        terminated = bool(_terminated(x, theta))
+        obs = _observe(state, self._std, self.np_random)
+        return obs, 1.0, terminated, False, {"state": state.copy(), "is_success": not terminated}
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        return _render_frame(self._state)
+
+    def close(self):
+        self._space = None
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        for k in ("_space", "_cart", "_pole"):
+            d.pop(k, None)
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._space = None
+        if self._state is not None:
+            self._set_sim(self._state)
+
+
+class CartPoleVectorEnv(VectorEnv):
+    __doc__ = "N cart-poles simulated in one pymunk Space (``gymnasium.make_vec``)." + _DOC + """
+    ## Batching
+    ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N, vectorization_mode="vector_entry_point",
+    obs_noise=0.0)``. All N carts live in one Space (they have no shapes, so they cannot touch);
+    forces are written and states read for all bodies at once with ``pymunk.batch``.
+    Observations (N, 4) float32, rewards (N,) float64, terminated/truncated (N,) bool; infos
+    follow gymnasium's dict-of-arrays convention: ``info["state"]`` (N, 4) float64,
+    ``info["is_success"]`` (N,) bool, each with an all-True mask ``info["_state"]``, ...
+
+    ``reset(seed=s)`` seeds env i with s + i, ``reset(seed=[s_0, ..., s_{N-1}])`` with s_i: env i
+    then reproduces ``gymnasium.make("il_course/CartPole-v0").reset(seed=s_i)`` exactly, step by
+    step, given the same actions (its own generator, its own noise, its own time limit).
+
+    ## Autoreset (gymnasium's ``AutoresetMode.NEXT_STEP``)
+    An env that terminated or truncated at step t is reset on step t+1: that step ignores its
+    action and returns the new episode's first observation, reward 0, terminated = truncated =
+    False and the reset info (``is_success`` False). Data collectors must drop that transition.
+    Only the reset env's joints are replaced (so its warm-start impulses start from zero, as in a
+    fresh Space); the other carts are not disturbed.
+    """
+
+    metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = 500,
+        render_mode: str | None = None,
+        obs_noise: float | np.ndarray = 0.0,
+    ):
+        _common.check_render_mode(render_mode)
+        self.num_envs = _common.check_num_envs(num_envs)
+        self.max_episode_steps = _common.check_max_episode_steps(max_episode_steps)
+        self.render_mode = render_mode
+        self._std = _noise_std(obs_noise)
+        self.obs_noise = np.zeros(4) if self._std is None else self._std.copy()
+        self.single_observation_space, self.single_action_space = _spaces(self._std)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._state: np.ndarray | None = None  # (N, 4) float64
+        self._space = None
+
+    # -- simulation plumbing ------------------------------------------------------------------
+    def _set_sim(self, states: np.ndarray) -> None:
+        self._space, self._carts, self._poles, self._joints = _build(states)
+        ids = pb.Buffer()
+        pb.get_space_bodies(self._space, pb.BodyFields.BODY_ID, ids)
+        row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
+        n_bodies = len(row_of)  # the carts, the poles and the static body the grooves use
+        self._cart_rows = np.array([row_of[c.id] for c in self._carts])
+        self._pole_rows = np.array([row_of[p.id] for p in self._poles])
+        self._force = np.zeros((n_bodies, 2))  # (n_bodies, [fx, fy]) in body order
+        self._force_buf = pb.Buffer()
+        self._force_buf.set_float_buf(self._force)  # shares memory with self._force
+        self._read_buf = pb.Buffer()
+        layout = pb.get_body_layout(_STATE_FIELDS)
+        self._stride = layout.float_stride
+        self._col_angle = layout[pb.BodyFields.ANGLE][0]
+        self._col_x = layout[pb.BodyFields.POSITION][0]
+        self._col_vx = layout[pb.BodyFields.VELOCITY][0]
+        self._col_w = layout[pb.BodyFields.ANGULAR_VELOCITY][0]
+        self._state = states
+
+    def _read_state(self) -> np.ndarray:
+        buf = self._read_buf
+        buf.clear()
+        pb.get_space_bodies(self._space, _STATE_FIELDS, buf)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+        cart, pole = rec[self._cart_rows], rec[self._pole_rows]
+        state = np.empty((self.num_envs, 4))
+        state[:, 0] = cart[:, self._col_x]
+        state[:, 1] = cart[:, self._col_vx]
+        state[:, 2] = -pole[:, self._col_angle]
+        state[:, 3] = -pole[:, self._col_w]
+        return state
+
+    def _reset_one(self, i: int) -> None:
+        """Start a new episode in env i without disturbing the other carts."""
+        groove, pivot = self._joints[i]
+        self._space.remove(pivot)  # pivot first: keeps every cart's (groove, pivot) order
+        self._space.remove(groove)
+        self._joints[i] = _new_joints(self._space, self._carts[i], self._poles[i])
+        state = _initial_state(self._rngs[i])
+        _place(self._carts[i], self._poles[i], state)
+        self._state[i] = state
+
+    def _observe_rows(self, obs: np.ndarray, rows) -> None:
+        for i in rows:
+            obs[i] = _observe(self._state[i], self._std, self._rngs[i])
+
+    def _infos(self, is_success: np.ndarray) -> dict[str, np.ndarray]:
+        n = self.num_envs
+        return {"state": self._state.copy(), "_state": _common.all_true(n),
+                "is_success": is_success, "_is_success": _common.all_true(n)}
+
+    # -- gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        if options:
+            raise ValueError(f"CartPole-v0 takes no reset options, got {sorted(options)}")
+        _common.reseed(self._rngs, _common.parse_seeds(seed, self.num_envs))
+        states = np.stack([_initial_state(rng) for rng in self._rngs])
+        self._set_sim(states)
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._prev_done = np.zeros(self.num_envs, dtype=np.bool_)
+        if self._std is None:
+            obs = states.astype(np.float32)
+        else:
+            obs = np.empty((self.num_envs, 4), dtype=np.float32)
+            self._observe_rows(obs, range(self.num_envs))
+        return obs, self._infos(np.zeros(self.num_envs, dtype=np.bool_))
+
+    def step(self, actions):
+        if self._space is None:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(actions, dtype=np.float32)
+        if act.shape != (self.num_envs, 1):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {act.shape}")
+        if not np.isfinite(act).all():
+            raise ValueError("actions contain NaN or inf")
+        self._force[self._cart_rows, 0] = np.clip(act[:, 0], -1.0, 1.0).astype(np.float64) * MAX_FORCE
+        space, fbuf = self._space, self._force_buf
+        for _ in range(SUBSTEPS):
+            pb.set_space_bodies(space, pb.BodyFields.FORCE, fbuf)
+            space.step(_H)
+        self._state = state = self._read_state()
+        terminated = _terminated(state[:, 0], state[:, 2])
+        self._steps += 1
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=np.bool_)
+        else:
+            truncated = self._steps >= self.max_episode_steps
+        reward = np.ones(self.num_envs)
+        done = self._prev_done
+        if self._std is None:
+            obs = state.astype(np.float32)
+        else:
+            obs = np.empty((self.num_envs, 4), dtype=np.float32)
+            self._observe_rows(obs, np.flatnonzero(~done))
+        is_success = ~terminated
+        if done.any():
+            rows = np.flatnonzero(done)
+            for i in rows:
+                self._reset_one(i)
+            self._steps[rows] = 0
+            reward[rows] = 0.0
+            terminated[rows] = False
+            truncated[rows] = False
+            is_success[rows] = False
+            if self._std is None:
+                obs[rows] = self._state[rows].astype(np.float32)
+            else:
+                self._observe_rows(obs, rows)
+        self._prev_done = terminated | truncated
+        return obs, reward, terminated, truncated, self._infos(is_success)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        return tuple(_render_frame(s) for s in self._state)
+
+    def close_extras(self, **kwargs):
+        self._space = None
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        for k in ("_space", "_carts", "_poles", "_joints", "_force", "_force_buf", "_read_buf"):
+            d.pop(k, None)
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._space = None
+        if self._state is not None:
+            self._set_sim(self._state.copy())

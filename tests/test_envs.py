@@ -1,0 +1,347 @@
+"""The pymunk cart environments: gymnasium's checker, determinism, pickling, batched == single."""
+
+import copy
+import pickle
+import warnings
+
+import gymnasium as gym
+import matplotlib
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import il_course  # noqa: F401  (registers the envs)
+from il_course.envs import ENV_IDS, cartnav, cartpole, register_envs
+from il_course.experts import GoalPDExpert, expert_for
+
+matplotlib.use("Agg")
+
+CARTPOLE, NAV, OBSTACLE = ENV_IDS
+NOISE = (0.02, 0.05, 0.02, 0.05)
+
+
+def make_vec(env_id, n, **kwargs):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+# ---- registration and gymnasium's checker -------------------------------------------------
+def test_registered_with_vector_entry_points_and_time_limits():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        register_envs()  # a second registration must not warn
+    limits = {CARTPOLE: 500, NAV: 200, OBSTACLE: 200}
+    for env_id in ENV_IDS:
+        spec = gym.spec(env_id)
+        assert spec.vector_entry_point is not None
+        assert spec.max_episode_steps == limits[env_id]
+        assert make_vec(env_id, 2).unwrapped.max_episode_steps == limits[env_id]
+
+
+@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {}), (CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {})])
+def test_check_env_with_warnings_as_errors(env_id, kwargs):
+    env = gym.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_types_of_returned_values(env_id):
+    env = gym.make(env_id)
+    state_dim = {CARTPOLE: 4, NAV: 6, OBSTACLE: 6}[env_id]
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+        assert info["state"].dtype == np.float64 and info["state"].shape == (state_dim,)
+        assert type(info["is_success"]) is bool
+        assert (type(info["collision"]) is bool) if env_id == OBSTACLE else ("collision" not in info)
+        obs, rew, terminated, truncated, info = env.step(env.action_space.sample())
+        assert type(rew) is float and type(terminated) is bool and type(truncated) is bool
+    # without obs noise the observation is the state
+    np.testing.assert_array_equal(obs, info["state"].astype(np.float32))
+
+
+# ---- determinism and pickling -------------------------------------------------------------
+def _run(env, seed, actions):
+    out = [env.reset(seed=seed)]
+    for a in actions:
+        step = env.step(a)
+        out.append(step)
+        if step[2] or step[3]:
+            out.append(env.reset())
+    return out
+
+
+def _same(a, b):
+    for x, y in zip(a, b, strict=True):
+        if isinstance(x, dict):
+            assert x.keys() == y.keys()
+            for k in x:
+                np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+        else:
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {})])
+def test_identical_seeds_give_identical_trajectories(env_id, kwargs):
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (150, gym.spec(env_id).make(**kwargs).action_space.shape[0])).astype(np.float32)
+    a, b = (_run(gym.make(env_id, **kwargs), 3, actions) for _ in range(2))
+    for x, y in zip(a, b, strict=True):
+        _same(x, y)
+    c = _run(gym.make(env_id, **kwargs), 4, actions)
+    assert not np.array_equal(a[0][0], c[0][0]), "another seed should give another start"
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_envs_pickle_and_copy(env_id):
+    env = gym.make(env_id, **({"obs_noise": NOISE} if env_id == CARTPOLE else {}))
+    _, info = env.reset(seed=5)
+    for _ in range(10):
+        *_, info = env.step(env.action_space.sample())
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        np.testing.assert_array_equal(clone.unwrapped._state, info["state"])
+        # the state and the generator travel: the next steps agree (bit for bit without joints)
+        a = np.full(env.action_space.shape, 0.3, dtype=np.float32)
+        s1, s2 = copy.deepcopy(env).step(a), clone.step(a)
+        np.testing.assert_allclose(s1[4]["state"], s2[4]["state"], rtol=0, atol=1e-8)
+        actions = np.random.default_rng(1).uniform(-1, 1, (40, *env.action_space.shape)).astype(np.float32)
+        for x, y in zip(_run(copy.deepcopy(env), 9, actions), _run(clone, 9, actions), strict=True):
+            _same(x, y)
+    venv = make_vec(env_id, 3)
+    venv.reset(seed=2)
+    acts = venv.action_space.sample()
+    venv.step(acts)
+    vclone = pickle.loads(pickle.dumps(venv))
+    np.testing.assert_array_equal(vclone.unwrapped._state, venv.unwrapped._state)
+    _same(venv.reset(seed=8), vclone.reset(seed=8))
+    _same(venv.step(acts), vclone.step(acts))
+
+
+# ---- batched == single --------------------------------------------------------------------
+def _random(lo=-1.2, hi=1.2):
+    def policy(state, rng):
+        return rng.uniform(lo, hi, (state.shape[0], 2 if state.shape[1] == 6 else 1)).astype(np.float32)
+
+    return policy
+
+
+def _to_corners(state, rng):
+    """Ram the walls: a fixed diagonal per env, plus noise (wall and corner contacts)."""
+    n = state.shape[0]
+    direction = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [1, 0], [0, -1]], dtype=np.float32)[np.arange(n) % 6]
+    return direction + rng.uniform(-0.3, 0.3, (n, 2)).astype(np.float32)
+
+
+def _expert_policy(env_id, noise=0.0):
+    expert = expert_for(env_id)
+    expert.reset(np.random.default_rng(0), n=6)
+
+    def policy(state, rng):
+        act = expert(state)
+        return act + rng.normal(0, noise, act.shape).astype(np.float32) if noise else act
+
+    return policy
+
+
+def _straight(state, rng):
+    return GoalPDExpert()(state)  # ignores the obstacle: collides
+
+
+CASES = [
+    ("cartpole-random", CARTPOLE, {}, 40, _random(), 250),
+    ("cartpole-noise-expert", CARTPOLE, {"obs_noise": NOISE}, 30, _expert_policy(CARTPOLE, 0.5), 150),
+    ("nav-walls", NAV, {}, 60, _to_corners, 250),
+    ("nav-expert", NAV, {}, 120, _expert_policy(NAV, 0.1), 250),
+    ("obstacle-straight", OBSTACLE, {}, 100, _straight, 200),
+    ("obstacle-expert", OBSTACLE, {}, 150, _expert_policy(OBSTACLE), 300),
+]
+
+
+@pytest.mark.parametrize("name,env_id,kwargs,limit,policy,horizon", CASES, ids=[c[0] for c in CASES])
+def test_batched_env_reproduces_single_envs_exactly(name, env_id, kwargs, limit, policy, horizon):
+    n = 6
+    seeds = [11, 12, 13, 12, 15, 16]  # a repeated seed: two carts on top of each other must not interact
+    venv = make_vec(env_id, n, max_episode_steps=limit, **kwargs)
+    envs = [gym.make(env_id, max_episode_steps=limit, **kwargs) for _ in range(n)]
+    v_obs, v_info = venv.reset(seed=seeds if "expert" in name else 11)
+    start = seeds if "expert" in name else [11 + i for i in range(n)]
+    singles = [e.reset(seed=s) for e, s in zip(envs, start)]
+    for i, (obs, info) in enumerate(singles):
+        np.testing.assert_array_equal(obs, v_obs[i])
+        for k in info:
+            np.testing.assert_array_equal(info[k], v_info[k][i], err_msg=k)
+    rng = np.random.default_rng(0)
+    done = [False] * n
+    counts = {"terminated": 0, "truncated": 0, "success": 0, "collision": 0}
+    max_abs = np.zeros(2)
+    for t in range(horizon):
+        act = policy(v_info["state"], rng)
+        v_obs, v_rew, v_term, v_trunc, v_info = venv.step(act)
+        for i, env in enumerate(envs):
+            if done[i]:  # next-step autoreset: the reset env's step is the new episode's start
+                obs, info = env.reset()
+                rew, term, trunc = 0.0, False, False
+            else:
+                obs, rew, term, trunc, info = env.step(act[i])
+                counts["terminated"] += term
+                counts["truncated"] += trunc
+                counts["success"] += info["is_success"]
+                counts["collision"] += info.get("collision", False)
+            done[i] = term or trunc
+            where = f"step {t}, env {i}"
+            np.testing.assert_array_equal(obs, v_obs[i], err_msg=where)
+            assert (rew, term, trunc) == (v_rew[i], v_term[i], v_trunc[i]), where
+            assert set(v_info) == set(info) | {f"_{k}" for k in info}
+            for k in info:
+                np.testing.assert_array_equal(info[k], v_info[k][i], err_msg=f"{where}: info[{k!r}]")
+                assert v_info[f"_{k}"][i]
+        if env_id != CARTPOLE:
+            max_abs = np.maximum(max_abs, np.abs(v_info["state"][:, :2]).max(axis=0))
+    # a seedless reset continues every env's generator, as in single envs
+    v_obs, _ = venv.reset()
+    for i, env in enumerate(envs):
+        np.testing.assert_array_equal(env.reset()[0], v_obs[i])
+    # the scenario did what it is for
+    assert counts["terminated"] + counts["truncated"] >= n, counts
+    if name == "cartpole-random":
+        assert counts["terminated"] > 0 and counts["truncated"] > 0, counts
+    if name == "nav-walls":
+        assert np.all(max_abs > cartnav.ARENA_HALF - cartnav.CART_RADIUS - 0.01), max_abs
+    if name.endswith("expert") and env_id != CARTPOLE:
+        assert counts["success"] > 0, counts
+    if name == "obstacle-straight":
+        assert counts["collision"] > 0, counts
+
+
+def test_vector_autoreset_is_next_step():
+    venv = make_vec(CARTPOLE, 2, max_episode_steps=3)
+    obs, info = venv.reset(seed=0)
+    act = np.zeros((2, 1), dtype=np.float32)
+    for _ in range(3):
+        obs, rew, term, trunc, info = venv.step(act)
+    assert trunc.all() and not term.any() and info["is_success"].all()
+    obs, rew, term, trunc, info = venv.step(act)  # the autoreset step
+    assert not (term | trunc).any() and (rew == 0).all() and not info["is_success"].any()
+    single = gym.make(CARTPOLE)
+    single.reset(seed=0)
+    np.testing.assert_array_equal(obs[0], single.reset()[0])
+
+
+# ---- the tasks ----------------------------------------------------------------------------
+def test_obstacle_lies_between_start_and_goal_and_touching_it_ends_the_episode():
+    r_touch = cartnav.OBSTACLE_RADIUS + cartnav.CART_RADIUS
+    venv = make_vec(OBSTACLE, 200)
+    _, info = venv.reset(seed=0)
+    s = info["state"]
+    p, g = s[:, 0:2], s[:, 4:6]
+    t = np.clip(np.einsum("ij,ij->i", -p, g - p) / np.einsum("ij,ij->i", g - p, g - p), 0, 1)
+    assert np.all(np.linalg.norm(p + t[:, None] * (g - p), axis=1) < r_touch), "straight line must hit the obstacle"
+    env = gym.make(OBSTACLE)
+    _, info = env.reset(seed=1)
+    straight = GoalPDExpert()
+    for _ in range(200):
+        _, rew, term, trunc, info = env.step(straight(info["state"]))
+        if term or trunc:
+            break
+    assert term and info["collision"] and not info["is_success"] and rew == -1.0
+    assert np.hypot(*info["state"][:2]) <= r_touch + 0.2  # it ended at the obstacle, not elsewhere
+
+
+def test_cartnav_success_means_stopped_on_the_goal():
+    env = gym.make(NAV)
+    expert = expert_for(NAV)
+    _, info = env.reset(seed=3)
+    for _ in range(200):
+        _, rew, term, trunc, info = env.step(expert(info["state"]))
+        if term or trunc:
+            break
+    s = info["state"]
+    assert term and info["is_success"] and rew == 1.0
+    assert np.hypot(*(s[:2] - s[4:6])) <= cartnav.GOAL_RADIUS and np.hypot(*s[2:4]) <= cartnav.STOP_SPEED
+
+
+def test_cartpole_terminates_when_the_pole_falls():
+    env = gym.make(CARTPOLE)
+    _, info = env.reset(seed=0)
+    for t in range(100):
+        _, rew, term, _, info = env.step(np.ones(1, dtype=np.float32))
+        if term:
+            break
+    assert term and not info["is_success"] and rew == 1.0
+    assert abs(info["state"][2]) > cartpole.THETA_LIMIT or abs(info["state"][0]) > cartpole.X_LIMIT
+    assert info["state"][2] < 0, "pushing towards +x tips the pole towards -x (theta < 0)"
+
+
+def test_obs_noise_is_gaussian_with_the_given_std_and_the_state_is_clean():
+    venv = make_vec(CARTPOLE, 100, obs_noise=NOISE)
+    obs, info = venv.reset(seed=0)
+    errs = [obs - info["state"]]
+    act = np.zeros((100, 1), dtype=np.float32)
+    for _ in range(20):
+        obs, *_, info = venv.step(act)
+        errs.append(obs - info["state"])
+    err = np.concatenate(errs)  # 2100 draws per dimension: std within ~5% (3 sigma)
+    np.testing.assert_allclose(err.std(axis=0), NOISE, rtol=0.1)
+    assert np.all(np.abs(err.mean(axis=0)) < 4 * np.array(NOISE) / np.sqrt(len(err)))
+    scalar = gym.make(CARTPOLE, obs_noise=0.1).unwrapped
+    np.testing.assert_array_equal(scalar.obs_noise, [0.1] * 4)
+
+
+# ---- bad input ----------------------------------------------------------------------------
+def test_bad_input_raises_clear_errors():
+    with pytest.raises(ValueError, match="obs_noise"):
+        gym.make(CARTPOLE, obs_noise=(0.1, 0.2))
+    with pytest.raises(ValueError, match="obs_noise"):
+        gym.make(CARTPOLE, obs_noise=-1.0)
+    with pytest.raises(ValueError, match="render_mode"):
+        cartnav.CartNavEnv(render_mode="human")
+    env = gym.make(NAV).unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2, dtype=np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, dtype=np.float32))
+    venv = make_vec(CARTPOLE, 3)
+    with pytest.raises(ValueError, match="3 seeds"):
+        venv.reset(seed=[1, 2])
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(3, 1\)"):
+        venv.step(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        venv.step(np.full((3, 1), np.nan, dtype=np.float32))
+    with pytest.raises(ValueError, match="num_envs"):
+        make_vec(NAV, 0)
+
+
+# ---- rendering and plotting ---------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_gives_rgb_frames(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3, "the frame shows something"
+    venv = make_vec(env_id, 2, render_mode="rgb_array")
+    venv.reset(seed=0)
+    frames = venv.render()
+    assert len(frames) == 2 and frames[0].shape == frame.shape
+
+
+def test_cart_plotting_and_animation():
+    import matplotlib.pyplot as plt
+
+    from il_course.plotting.cart import animate, plot_cartnav, plot_cartpole
+
+    rng = np.random.default_rng(0)
+    axes = plot_cartpole([rng.normal(0, 0.1, (30, 4)), rng.normal(0, 0.1, (20, 4))], success=[True, False])
+    assert len(axes[0].lines) >= 2
+    ax = plot_cartnav([rng.normal(0, 0.5, (30, 6))] * 2, success=[True, False], collision=[False, True])
+    assert len(ax.patches) == 2  # the walls and the obstacle
+    with pytest.raises(ValueError, match=r"\(T\+1, 6\)"):
+        plot_cartnav(rng.normal(size=(5, 4)))
+    plt.close("all")
+    html = animate(OBSTACLE, expert_for(OBSTACLE), seed=0, max_steps=6)
+    assert "<img" in html.data or "img" in html.data
+    frames = [np.zeros((20, 30, 3), dtype=np.uint8)] * 3
+    assert "animation" in animate(frames, stride=1).data.lower()

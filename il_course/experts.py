@@ -323,6 +323,9 @@ def expert_for(env_or_id):
         env_id = env_or_id
     elif isinstance(env_or_id, (gym.Env, gym.vector.VectorEnv)):
         env_id = _BY_CLASS.get(type(env_or_id.unwrapped))
+        if env_id is None:  # e.g. a SyncVectorEnv of our envs: go by its spec
+            spec = getattr(env_or_id.unwrapped, "spec", None)
+            env_id = getattr(spec, "id", None)
         if env_id is None:
             raise ValueError(f"no default expert for {type(env_or_id.unwrapped).__name__}; known ids: {sorted(_DEFAULTS)}")
     else:

@@ -34,7 +34,9 @@ def test_registered_with_vector_entry_points_and_time_limits():
         spec = gym.spec(env_id)
         assert spec.vector_entry_point is not None
         assert spec.max_episode_steps == limits[env_id]
-        assert make_vec(env_id, 2).unwrapped.max_episode_steps == limits[env_id]
+        venv = gym.make_vec(env_id, num_envs=2)  # the vector entry point is the default
+        assert venv.unwrapped.max_episode_steps == limits[env_id]
+        assert isinstance(venv.unwrapped, (cartpole.CartPoleVectorEnv, cartnav._CartNavVectorBase))
 
 
 @pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {}), (CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {})])
@@ -196,6 +198,7 @@ def test_batched_env_reproduces_single_envs_exactly(name, env_id, kwargs, limit,
             for k in info:
                 np.testing.assert_array_equal(info[k], v_info[k][i], err_msg=f"{where}: info[{k!r}]")
                 assert v_info[f"_{k}"][i]
+        assert venv.observation_space.contains(v_obs), f"step {t}: {v_obs}"
         if env_id != CARTPOLE:
             max_abs = np.maximum(max_abs, np.abs(v_info["state"][:, :2]).max(axis=0))
     # a seedless reset continues every env's generator, as in single envs

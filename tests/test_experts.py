@@ -164,6 +164,8 @@ def test_expert_for_accepts_ids_and_envs():
     venv = gym.make_vec(OBSTACLE, num_envs=2, vectorization_mode="vector_entry_point")
     assert isinstance(expert_for(venv), TwoWayObstacleExpert)
     assert isinstance(expert_for(gym.make(CARTPOLE).unwrapped), LQRExpert)
+    sync = gym.make_vec(NAV, num_envs=2, vectorization_mode="sync")
+    assert isinstance(expert_for(sync), GoalPDExpert)
     assert expert_for(OBSTACLE) is not expert_for(OBSTACLE), "stateful experts are not shared"
     with pytest.raises(ValueError, match="known ids"):
         expert_for("CartPole-v1")

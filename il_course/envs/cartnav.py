@@ -233,23 +233,24 @@ _OBSTACLE = dict(
 _SINGLE_DOC = """
     ## Arguments
     ``gymnasium.make("{id}", render_mode=None)``; ``render_mode`` is None or
-    ``"rgb_array"`` ((400, 400, 3) uint8 frames, no pygame). The pymunk Space is rebuilt at every reset, so a
-    seed fixes the whole trajectory. Pickling keeps the state and the generator; the Space is
-    rebuilt from the state on load (wall-contact caches are not kept).
+    ``"rgb_array"`` ((400, 400, 3) uint8 frames, no pygame). The pymunk Space is rebuilt at every
+    reset, so a seed fixes the whole trajectory. Pickling keeps the state and the generator; the
+    Space is rebuilt from the state on load (wall-contact caches are not kept).
 """
 
 _VECTOR_DOC = """
     ## Batching
-    ``gymnasium.make_vec("{id}", num_envs=N, vectorization_mode="vector_entry_point")``.
-    All N carts live in one Space; shape filters let them hit the walls but never each other. Forces
-    are written and states read for all bodies at once with ``pymunk.batch``. Observations
-    (N, 6) float32, rewards (N,) float64, terminated/truncated (N,) bool; infos follow
-    gymnasium's dict-of-arrays convention (``info["state"]`` (N, 6) float64, ``info["is_success"]``
-    (N,) bool{collision}, each with an all-True mask such as ``info["_state"]``).
+    ``gymnasium.make_vec("{id}", num_envs=N,
+    vectorization_mode="vector_entry_point")``. All N carts live in one Space; shape filters
+    let them hit the walls but never each other. Forces are written and states read for all
+    bodies at once with ``pymunk.batch``. Observations (N, 6) float32, rewards (N,) float64,
+    terminated/truncated (N,) bool; infos follow gymnasium's dict-of-arrays convention
+    (``info["state"]`` (N, 6) float64, ``info["is_success"]`` (N,) bool{collision}, each with
+    an all-True mask such as ``info["_state"]``).
 
-    ``reset(seed=s)`` seeds env i with s + i, ``reset(seed=[s_0, ..., s_{{N-1}}])`` with s_i: env i
-    then reproduces ``gymnasium.make("{id}").reset(seed=s_i)`` exactly, step by step,
-    given the same actions.
+    ``reset(seed=s)`` seeds env i with s + i, ``reset(seed=[s_0, ..., s_{{N-1}}])`` with s_i:
+    env i then reproduces ``gymnasium.make("{id}").reset(seed=s_i)`` exactly,
+    step by step, given the same actions.
 
     ## Autoreset (gymnasium's ``AutoresetMode.NEXT_STEP``)
     An env that terminated or truncated at step t is reset on step t+1: that step ignores its
@@ -505,6 +506,6 @@ class CartNavObstacleVectorEnv(_CartNavVectorBase):
     __doc__ = (
         "N top-down carts driving around the obstacle to their goals, in one pymunk Space."
         + _DOC.format(**_OBSTACLE)
-        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=', ``info["collision"]`` (N,) bool')
+        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool')
     )
     _obstacle = True

@@ -267,12 +267,13 @@ class CartPoleEnv(gym.Env[np.ndarray, np.ndarray]):
 class CartPoleVectorEnv(VectorEnv):
     __doc__ = "N cart-poles simulated in one pymunk Space (``gymnasium.make_vec``)." + _DOC + """
     ## Batching
-    ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N, vectorization_mode="vector_entry_point",
-    obs_noise=0.0)``. All N carts live in one Space (they have no shapes, so they cannot touch);
-    forces are written and states read for all bodies at once with ``pymunk.batch``.
-    Observations (N, 4) float32, rewards (N,) float64, terminated/truncated (N,) bool; infos
-    follow gymnasium's dict-of-arrays convention: ``info["state"]`` (N, 4) float64,
-    ``info["is_success"]`` (N,) bool, each with an all-True mask ``info["_state"]``, ...
+    ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N,
+    vectorization_mode="vector_entry_point", obs_noise=0.0)``. All N carts live in one Space
+    (they have no shapes, so they cannot touch); forces are written and states read for all
+    bodies at once with ``pymunk.batch``. Observations (N, 4) float32, rewards (N,) float64,
+    terminated/truncated (N,) bool; infos follow gymnasium's dict-of-arrays convention:
+    ``info["state"]`` (N, 4) float64, ``info["is_success"]`` (N,) bool, each with an all-True
+    mask ``info["_state"]``, ``info["_is_success"]``.
 
     ``reset(seed=s)`` seeds env i with s + i, ``reset(seed=[s_0, ..., s_{N-1}])`` with s_i: env i
     then reproduces ``gymnasium.make("il_course/CartPole-v0").reset(seed=s_i)`` exactly, step by

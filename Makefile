@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# nbgrader shells out to `alembic`, and its kernels must be this environment's python
+NBGRADER := PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m nbgrader
 LAB_ARGS ?=
 PYTEST_ARGS ?=
 # assignments = the folders of solutions/
@@ -36,7 +38,7 @@ notebooks: $(STAMP)
 release: notebooks
 	@for a in $(notdir $(wildcard solutions/[0-9]*)); do \
 	  echo "release $$a"; \
-	  PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader generate_assignment "$$a" --force --log-level=WARN || exit 1; \
+	  $(NBGRADER) generate_assignment "$$a" --force --log-level=WARN || exit 1; \
 	done
 
 # Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv.
@@ -45,16 +47,16 @@ grade: $(STAMP)
 	@for a in $(ASSIGNMENTS); do \
 	  if ls submitted/*/"$$a" >/dev/null 2>&1; then \
 	    echo "autograde $$a"; \
-	    PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader autograde "$$a" $(if $(FORCE),--force) || exit 1; \
+	    $(NBGRADER) autograde "$$a" $(if $(FORCE),--force) || exit 1; \
 	  fi; \
 	done
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader export --to grades.csv
+	$(NBGRADER) export --to grades.csv
 	@echo "scores: grades.csv"
 
 feedback: $(STAMP)
 	@for a in $(ASSIGNMENTS); do \
 	  if ls autograded/*/"$$a" >/dev/null 2>&1; then \
-	    PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(PY) -m nbgrader generate_feedback "$$a" --force || exit 1; \
+	    $(NBGRADER) generate_feedback "$$a" --force || exit 1; \
 	  fi; \
 	done
 	@echo "HTML feedback: feedback/<student>/<assignment>/"

@@ -1,0 +1,64 @@
+"""The instructor's commands, run for real in a copy of the course: `make release`, `make grade`
+(autograde everything in submitted/ into the gradebook, export CSV) and `make feedback`."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+from conftest import ASSIGNMENTS, ROOT, read_nb
+
+from il_course.grading import fill_answers
+
+pytestmark = pytest.mark.slow
+
+
+def make(course: Path, *targets: str) -> subprocess.CompletedProcess:
+    venv = Path(sys.executable).parent.parent  # this environment, never rebuilt from the copy
+    proc = subprocess.run(["make", *targets, f"VENV={venv}", "-o", f"{venv}/.installed"],
+                          cwd=course, capture_output=True, text=True)
+    assert proc.returncode == 0, f"make {' '.join(targets)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+def test_release_grade_and_feedback(tmp_path):
+    assignment = ASSIGNMENTS[0]
+    course = tmp_path / "course"
+    course.mkdir()
+    for name in ("Makefile", "nbgrader_config.py", "environment.txt", "pyproject.toml"):
+        shutil.copy2(ROOT / name, course / name)
+    shutil.copytree(ROOT / "tools", course / "tools")
+    shutil.copytree(ROOT / "solutions" / assignment, course / "solutions" / assignment)
+    (course / "notebooks" / "solutions").mkdir(parents=True)
+    shutil.copy2(ROOT / "notebooks" / "solutions" / f"{assignment}.py", course / "notebooks" / "solutions")
+
+    make(course, "release")
+    (release,) = (course / "exercises" / assignment).glob("*.ipynb")
+    solution = read_nb(course / "solutions" / assignment / release.name)
+    for student, nb in {"alice": fill_answers(read_nb(release), solution), "bob": read_nb(release)}.items():
+        folder = course / "submitted" / student / assignment
+        folder.mkdir(parents=True)
+        nbformat.write(nb, folder / release.name)
+
+    make(course, "grade")
+    with open(course / "grades.csv") as f:
+        rows = {r["student_id"]: r for r in csv.DictReader(f)}
+    assert set(rows) == {"alice", "bob"}
+    alice, bob = rows["alice"], rows["bob"]
+    assert float(alice["score"]) == float(alice["max_score"]) > 0
+    assert float(bob["score"]) == 0
+
+    again = make(course, "grade")  # already graded students are skipped, scores kept
+    assert (again.stdout + again.stderr).count("Skipping existing assignment") == 2
+
+    make(course, "feedback")
+    html = {s: (course / "feedback" / s / assignment / release.with_suffix(".html").name).read_text()
+            for s in ("alice", "bob")}
+    total = float(alice["max_score"])
+    assert f"Score: {total} / {total})" in html["alice"] and "NotImplementedError" not in html["alice"]
+    assert f"Score: 0.0 / {total})" in html["bob"] and "NotImplementedError" in html["bob"]

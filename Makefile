@@ -42,16 +42,21 @@ release: notebooks
 	done
 
 # Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv.
-# Already graded students are skipped; `make grade FORCE=1` grades everyone again.
+# Already graded students are skipped; `make grade FORCE=1` grades everyone again. A submission
+# nbgrader cannot process (say, a corrupt notebook) does not stop the others: they are graded and
+# exported, and make fails at the end, pointing at nbgrader's log above.
 grade: $(STAMP)
-	@for a in $(ASSIGNMENTS); do \
+	@failed=""; for a in $(ASSIGNMENTS); do \
 	  if ls submitted/*/"$$a" >/dev/null 2>&1; then \
 	    echo "autograde $$a"; \
-	    $(NBGRADER) autograde "$$a" $(if $(FORCE),--force) || exit 1; \
+	    $(NBGRADER) autograde "$$a" $(if $(FORCE),--force) || failed="$$failed $$a"; \
 	  fi; \
-	done
-	$(NBGRADER) export --to grades.csv
-	@echo "scores: grades.csv"
+	done; \
+	$(NBGRADER) export --to grades.csv || exit 1; \
+	echo "scores: grades.csv"; \
+	if [ -n "$$failed" ]; then \
+	  echo "error: some submissions of$$failed could not be graded (see the ERROR lines above)"; exit 1; \
+	fi
 
 feedback: $(STAMP)
 	@for a in $(ASSIGNMENTS); do \

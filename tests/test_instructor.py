@@ -18,11 +18,11 @@ from il_course.grading import fill_answers
 pytestmark = pytest.mark.slow
 
 
-def make(course: Path, *targets: str) -> subprocess.CompletedProcess:
+def make(course: Path, *targets: str, returncode: int = 0) -> subprocess.CompletedProcess:
     venv = Path(sys.executable).parent.parent  # this environment, never rebuilt from the copy
     proc = subprocess.run(["make", *targets, f"VENV={venv}", "-o", f"{venv}/.installed"],
                           cwd=course, capture_output=True, text=True)
-    assert proc.returncode == 0, f"make {' '.join(targets)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == returncode, f"make {' '.join(targets)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     return proc
 
 
@@ -44,15 +44,22 @@ def test_release_grade_and_feedback(tmp_path):
         folder = course / "submitted" / student / assignment
         folder.mkdir(parents=True)
         nbformat.write(nb, folder / release.name)
+    corrupt = course / "submitted" / "carol" / assignment
+    corrupt.mkdir(parents=True)
+    (corrupt / release.name).write_text('{"cells": [')  # a truncated upload
 
-    make(course, "grade")
+    failed = make(course, "grade", returncode=2)  # carol cannot be graded; the others are
+    assert f"some submissions of {assignment} could not be graded" in failed.stdout
     with open(course / "grades.csv") as f:
         rows = {r["student_id"]: r for r in csv.DictReader(f)}
-    assert set(rows) == {"alice", "bob"}
+    assert {"alice", "bob"} <= set(rows)
+    assert float(rows.get("carol", {}).get("score") or 0) == 0
+    shutil.rmtree(course / "submitted" / "carol")
     alice, bob = rows["alice"], rows["bob"]
     assert float(alice["score"]) == float(alice["max_score"]) > 0
     assert float(bob["score"]) == 0
 
+    make(course, "grade", "FORCE=1")
     again = make(course, "grade")  # already graded students are skipped, scores kept
     assert (again.stdout + again.stderr).count("Skipping existing assignment") == 2
 

@@ -53,3 +53,22 @@ def reseed(rngs: list, seeds: list[int | None]) -> None:
 
 def all_true(num_envs: int) -> np.ndarray:
     return np.ones(num_envs, dtype=np.bool_)
+
+
+class RebuildOnUnpickle:
+    """Pickling for envs that hold a pymunk Space: the Space and its bodies (the attributes named
+    in ``_SIM_ATTRS``) are dropped and rebuilt from ``self._state`` with ``self._set_sim``."""
+
+    _SIM_ATTRS: tuple[str, ...] = ("_space",)
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        for k in self._SIM_ATTRS:
+            d.pop(k, None)
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._space = None
+        if self._state is not None:
+            self._set_sim(self._state.copy())

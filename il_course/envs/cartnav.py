@@ -260,7 +260,8 @@ _VECTOR_DOC = """
 """
 
 
-class _CartNavBase(gym.Env[np.ndarray, np.ndarray]):
+class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
+    _SIM_ATTRS = ("_space", "_cart")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20}
     _obstacle = False
 
@@ -325,18 +326,6 @@ class _CartNavBase(gym.Env[np.ndarray, np.ndarray]):
     def close(self):
         self._space = None
 
-    def __getstate__(self):
-        d = self.__dict__.copy()
-        d.pop("_space", None)
-        d.pop("_cart", None)
-        return d
-
-    def __setstate__(self, d):
-        self.__dict__.update(d)
-        self._space = None
-        if self._state is not None:
-            self._set_sim(self._state)
-
 
 class CartNavEnv(_CartNavBase):
     __doc__ = "Drive a top-down cart to a goal and stop there." + _DOC.format(**_NAV) + _SINGLE_DOC.format(id="il_course/CartNav-v0")
@@ -351,7 +340,8 @@ class CartNavObstacleEnv(_CartNavBase):
     _obstacle = True
 
 
-class _CartNavVectorBase(VectorEnv):
+class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
+    _SIM_ATTRS = ("_space", "_carts", "_shapes", "_force", "_force_buf", "_read_buf")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
     _obstacle = False
 
@@ -481,18 +471,6 @@ class _CartNavVectorBase(VectorEnv):
     def close_extras(self, **kwargs):
         self._space = None
 
-    def __getstate__(self):
-        d = self.__dict__.copy()
-        for k in ("_space", "_carts", "_shapes", "_force", "_force_buf", "_read_buf"):
-            d.pop(k, None)
-        return d
-
-    def __setstate__(self, d):
-        self.__dict__.update(d)
-        self._space = None
-        if self._state is not None:
-            self._set_sim(self._state.copy())
-
 
 class CartNavVectorEnv(_CartNavVectorBase):
     __doc__ = (
@@ -506,6 +484,6 @@ class CartNavObstacleVectorEnv(_CartNavVectorBase):
     __doc__ = (
         "N top-down carts driving around the obstacle to their goals, in one pymunk Space."
         + _DOC.format(**_OBSTACLE)
-        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool')
+        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool")
     )
     _obstacle = True

@@ -183,7 +183,8 @@ _DOC = """
 """
 
 
-class CartPoleEnv(gym.Env[np.ndarray, np.ndarray]):
+class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
+    _SIM_ATTRS = ("_space", "_cart", "_pole")
     __doc__ = "Balance a pole on a pymunk cart with a continuous force." + _DOC + """
     ## Arguments
     ``gymnasium.make("il_course/CartPole-v0", render_mode=None, obs_noise=0.0)``;
@@ -251,20 +252,9 @@ class CartPoleEnv(gym.Env[np.ndarray, np.ndarray]):
     def close(self):
         self._space = None
 
-    def __getstate__(self):
-        d = self.__dict__.copy()
-        for k in ("_space", "_cart", "_pole"):
-            d.pop(k, None)
-        return d
 
-    def __setstate__(self, d):
-        self.__dict__.update(d)
-        self._space = None
-        if self._state is not None:
-            self._set_sim(self._state)
-
-
-class CartPoleVectorEnv(VectorEnv):
+class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
+    _SIM_ATTRS = ("_space", "_carts", "_poles", "_joints", "_force", "_force_buf", "_read_buf")
     __doc__ = "N cart-poles simulated in one pymunk Space (``gymnasium.make_vec``)." + _DOC + """
     ## Batching
     ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N,
@@ -433,14 +423,3 @@ class CartPoleVectorEnv(VectorEnv):
     def close_extras(self, **kwargs):
         self._space = None
 
-    def __getstate__(self):
-        d = self.__dict__.copy()
-        for k in ("_space", "_carts", "_poles", "_joints", "_force", "_force_buf", "_read_buf"):
-            d.pop(k, None)
-        return d
-
-    def __setstate__(self, d):
-        self.__dict__.update(d)
-        self._space = None
-        if self._state is not None:
-            self._set_sim(self._state.copy())

@@ -484,6 +484,6 @@ class CartNavObstacleVectorEnv(_CartNavVectorBase):
     __doc__ = (
         "N top-down carts driving around the obstacle to their goals, in one pymunk Space."
         + _DOC.format(**_OBSTACLE)
-        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool")
+        + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool')
     )
     _obstacle = True

@@ -18,7 +18,10 @@ Policies (the ``policy`` and ``expert`` arguments) are batched callables:
   `il_course.train.as_policy` (it acts with its first output, e.g. a Gaussian policy's mean);
 - an expert-like object with ``uses_state = True``: it gets the true state ``info["state"]``,
   ``(N, state_dim)`` float64, instead of the observation. A ``reset(rng, n=1, index=None)``
-  method, if present, is called before the episodes start.
+  method, if present, is called before the episodes start, with a generator derived from each
+  episode's seed; the policy and the labelling expert get the same one, so two instances of a
+  stateful expert (say a noisy one executing, a clean one labelling) make the same per-episode
+  choices. For DART, pass ``policy=with_noise(expert, ...)`` and ``expert=expert``.
 
 With ``expert=...`` every step also records ``label = expert(state)`` at the visited true state
 while ``policy`` picks the executed action: DAgger and DART need exactly that. Executed actions are
@@ -86,7 +89,7 @@ def _call(fn, x: np.ndarray, n: int, act_dim: int, name: str) -> np.ndarray:
 
 def _episode_rng(env_seed: int, stream: int) -> np.random.Generator:
     # one stream per use, keyed by the env seed only, so batching does not change any draw
-    return np.random.default_rng([int(env_seed), stream])
+    return np.random.default_rng([int(env_seed), stream])  # stream 1: expert resets, 3: beta coins
 
 
 def _reset_stateful(obj, env_seeds: Sequence[int], stream: int) -> None:
@@ -114,11 +117,14 @@ def _run_chunk(env, env_seeds, policy, expert, beta, cap, act_dim, low, high) ->
     if "state" not in info:
         raise ValueError("the env does not put its true state in info['state'], which rollout records")
     state = np.asarray(info["state"], dtype=np.float64)
-    # reset stateful objects once each (a noise wrapper and the clean expert inside it share state)
+    # Stateful experts draw their per-episode choices from one stream per episode, the same for the
+    # policy and the labelling expert: two instances of one expert (or a noise wrapper and a clean
+    # copy) then make the same choices, e.g. go round the obstacle on the same side. A wrapper and
+    # the expert inside it share that state: reset once.
     if hasattr(policy, "reset"):
         _reset_stateful(policy, env_seeds, stream=1)
     if expert is not None and expert is not policy and expert is not getattr(policy, "expert", None):
-        _reset_stateful(expert, env_seeds, stream=2)
+        _reset_stateful(expert, env_seeds, stream=1)
     coins = np.stack([_episode_rng(s, 3).random(cap) for s in env_seeds]) if beta > 0 else None
 
     uses_state = bool(getattr(policy, "uses_state", False))

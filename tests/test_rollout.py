@@ -280,3 +280,16 @@ def test_cart_stateful_expert_is_batching_invariant_and_reports_collisions():
     assert sides == {-1.0, 1.0}  # both ways round the obstacle among 6 episodes
     nav = rollout("il_course/CartNav-v0", expert_for("il_course/CartNav-v0"), 2, seed=0)
     assert all(t.collision is None for t in nav) and summarize(nav).collision_rate is None
+
+
+def test_two_instances_of_a_stateful_expert_make_the_same_choices():
+    from il_course.experts import expert_for, with_noise
+
+    env_id = "il_course/CartNavObstacle-v0"
+    for t in rollout(env_id, expert_for(env_id), 4, seed=3, expert=expert_for(env_id)):
+        np.testing.assert_array_equal(t.act, t.label)  # same side, same state -> same action
+    clean = expert_for(env_id)
+    noisy = with_noise(clean, 0.2, np.random.default_rng(0))
+    for t in rollout(env_id, noisy, 4, seed=3, expert=expert_for(env_id)):  # a separate clean copy
+        residual = t.act - t.label
+        assert 0.1 < residual.std() < 0.3  # the executed actions carry the noise, labels do not

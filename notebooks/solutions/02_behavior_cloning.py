@@ -26,7 +26,7 @@ import torch
 
 import il_course  # registers the environments
 from il_course import checks
-from il_course.experts import GoalPDExpert, expert_for
+from il_course.experts import expert_for
 from il_course.rollout import evaluate, flatten, rollout
 from il_course.train import fit, gaussian_mlp, input_scaling
 
@@ -249,7 +249,18 @@ for (name, _), g, want in zip(model.named_parameters(), student_grads(model, obs
 # Behavior cloning must learn the expert, not the novice.
 
 # %% locked id=novice_demos
-NOVICE = GoalPDExpert(kp=3.0, kd=-0.3)
+class Novice:
+    """Pushes towards the goal, and *with* its velocity instead of against it (the wrong sign of
+    damping), so it overshoots more and more. Acts on the true state, like the expert."""
+
+    uses_state = True
+
+    def __call__(self, state):  # (N, 6) -> (N, 2)
+        push = 3.0 * (state[:, 4:6] - state[:, 0:2]) + 0.3 * state[:, 2:4]
+        return np.clip(push, -1.0, 1.0).astype(np.float32)
+
+
+NOVICE = Novice()
 demos = rollout(ENV, NOVICE, 20, seed=0, expert=EXPERT)
 print(f"{len(demos)} episodes, {sum(len(d) for d in demos)} labelled steps")
 print("the novice:", evaluate(ENV, NOVICE, 100, seed=100_000))

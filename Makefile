@@ -7,8 +7,6 @@ STAMP  := $(VENV)/.installed
 NBGRADER := PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m nbgrader
 LAB_ARGS ?=
 PYTEST_ARGS ?=
-# assignments = the folders of solutions/
-ASSIGNMENTS := $(notdir $(wildcard solutions/[0-9]*))
 
 .PHONY: lab test venv notebooks release grade feedback bench clean
 
@@ -36,7 +34,7 @@ notebooks: $(STAMP)
 
 # solutions/ -> exercises/ (the student release), registered in the course gradebook
 release: notebooks
-	@for a in $(notdir $(wildcard solutions/[0-9]*)); do \
+	@for d in solutions/[0-9]*/; do a=$$(basename "$$d"); \
 	  echo "release $$a"; \
 	  $(NBGRADER) generate_assignment "$$a" --force --log-level=WARN || exit 1; \
 	done
@@ -46,7 +44,7 @@ release: notebooks
 # nbgrader cannot process (say, a corrupt notebook) does not stop the others: they are graded and
 # exported, and make fails at the end, pointing at nbgrader's log above.
 grade: $(STAMP)
-	@failed=""; for a in $(ASSIGNMENTS); do \
+	@failed=""; for d in solutions/[0-9]*/; do a=$$(basename "$$d"); \
 	  if ls submitted/*/"$$a" >/dev/null 2>&1; then \
 	    echo "autograde $$a"; \
 	    $(NBGRADER) autograde "$$a" $(if $(FORCE),--force) || failed="$$failed $$a"; \
@@ -59,7 +57,7 @@ grade: $(STAMP)
 	fi
 
 feedback: $(STAMP)
-	@for a in $(ASSIGNMENTS); do \
+	@for d in solutions/[0-9]*/; do a=$$(basename "$$d"); \
 	  if ls autograded/*/"$$a" >/dev/null 2>&1; then \
 	    $(NBGRADER) generate_feedback "$$a" --force || exit 1; \
 	  fi; \

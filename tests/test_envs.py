@@ -344,7 +344,11 @@ def test_cart_plotting_and_animation():
     with pytest.raises(ValueError, match=r"\(T\+1, 6\)"):
         plot_cartnav(rng.normal(size=(5, 4)))
     plt.close("all")
-    html = animate(OBSTACLE, expert_for(OBSTACLE), seed=0, max_steps=6)
-    assert "<img" in html.data or "img" in html.data
+    html = animate(OBSTACLE, expert_for(OBSTACLE), seed=0, max_steps=6, stride=1)
+    assert html.data.count("data:image/png;base64") == 7  # the first frame and 6 steps
+    from il_course.train import gaussian_mlp
+
+    html = animate(NAV, gaussian_mlp(6, 2, hidden=(8,), seed=0), seed=0, max_steps=4, stride=2)
+    assert html.data.count("data:image/png;base64") == 3  # frames 0, 2, 4 of a torch policy
     frames = [np.zeros((20, 30, 3), dtype=np.uint8)] * 3
     assert "animation" in animate(frames, stride=1).data.lower()

@@ -158,6 +158,9 @@ def plot_cartnav(trajs, *, obstacle: bool | None = None, success=None, collision
 def _episode_frames(env_id: str, policy: Callable, seed: int, max_steps: int | None, env_kwargs: dict) -> list[np.ndarray]:
     import gymnasium as gym
 
+    from il_course.rollout import _as_callable
+
+    call = _as_callable(policy, "policy")  # numpy callables, torch modules and experts, as rollout
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     obs, info = env.reset(seed=seed)
     if hasattr(policy, "reset"):
@@ -166,7 +169,8 @@ def _episode_frames(env_id: str, policy: Callable, seed: int, max_steps: int | N
     steps = 0
     while max_steps is None or steps < max_steps:
         inp = info["state"] if getattr(policy, "uses_state", False) else obs
-        obs, _, terminated, truncated, info = env.step(np.asarray(policy(inp), dtype=np.float32))
+        act = np.asarray(call(inp[None]), dtype=np.float32)[0]  # policies are batched: (1, act_dim)
+        obs, _, terminated, truncated, info = env.step(act)
         frames.append(env.render())
         steps += 1
         if terminated or truncated:
@@ -191,7 +195,7 @@ def animate(
     Args:
         env_id_or_frames: an env id, to run one episode of ``policy`` from ``seed``, or a list
             of (H, W, 3) uint8 frames (e.g. from ``env.render()``).
-        policy: ``act = policy(obs)``, or an expert (``uses_state``: it gets ``info["state"]``;
+        policy: ``act = policy(obs)`` batched (N, obs_dim) -> (N, act_dim), a torch module, or an expert (``uses_state``: it gets ``info["state"]``;
             its ``reset`` is called with ``default_rng(seed)``). Needed with an env id.
         seed: reset seed of the episode.
         max_steps: stop after this many steps (default: the env's time limit).

@@ -29,7 +29,7 @@ import torch
 
 import il_course  # registers the environments
 from il_course.experts import expert_for, with_noise
-from il_course.plotting import plot_cartnav, plot_cartpole
+from il_course.plotting import animate, plot_cartnav, plot_cartpole
 from il_course.rollout import evaluate, flatten, rollout, summarize
 from il_course.train import fit, gaussian_mlp, input_scaling
 
@@ -287,6 +287,10 @@ ax = plot_cartnav(rollout(NAV, works["policy"], 20, seed=EVAL_SEED))
 ax.set_title("BC on 20 held-out episodes");
 plt.show()
 
+# %%
+# One held-out episode, as the cart drives it (press play).
+animate(NAV, works["policy"], seed=EVAL_SEED)
+
 # %% [markdown]
 # ## 5. BC that fails: a privileged teacher
 #
@@ -328,6 +332,10 @@ plot_cartpole(noisy_trajs[:20], axes=axes[:, 1])
 axes[0, 0].set_title("expert demonstrations (true states)")
 axes[0, 1].set_title("BC from noisy observations, 20 held-out episodes")
 plt.show()
+
+# %%
+# The first held-out episode of the BC policy that learned from noisy observations.
+animate(POLE, bc_noisy, seed=EVAL_SEED, env_kwargs=NOISE, stride=1)
 
 # %% [markdown]
 # Same network, same number of labels, same states: from clean observations BC balances the pole,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -117,3 +118,23 @@ def test_nbsource_builds_nbgrader_cells():
 def test_nbsource_rejects_bad_sources(bad, message):
     with pytest.raises(nbsource.SourceError, match=message):
         nbsource.parse(bad)
+
+
+@pytest.mark.slow
+def test_grade_cli_without_solutions_runs_the_visible_tests(tmp_path):
+    """A student's checkout that has only exercises/ still grades, on the visible tests."""
+    assignment = ASSIGNMENTS[0]
+    course = tmp_path / "student-repo"
+    shutil.copytree(ROOT / "exercises" / assignment, course / "exercises" / assignment)
+    shutil.copy(ROOT / "nbgrader_config.py", course)
+    rel_path = next((course / "exercises" / assignment).glob("*.ipynb"))
+    sol = read_nb(ROOT / "solutions" / assignment / rel_path.name)
+    nbformat.write(fill_answers(read_nb(rel_path), sol), rel_path)
+
+    proc = run_cli("grade", str(rel_path), "--json", cwd=course)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["tests"] == "exercises" and result["score"] == result["max_score"] > 0
+
+    proc = run_cli("grade", str(rel_path), cwd=course)
+    assert "visible tests only" in proc.stdout

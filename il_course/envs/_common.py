@@ -72,3 +72,16 @@ class RebuildOnUnpickle:
         self._space = None
         if self._state is not None:
             self._set_sim(self._state.copy())
+
+
+def batch_io(n_bodies: int, fields):
+    """Buffers for ``pymunk.batch`` over a Space of ``n_bodies`` bodies: a force array
+    (n_bodies, 2) float64 that shares memory with its Buffer (write forces into the array, then
+    hand the Buffer to ``set_space_bodies``), a Buffer to read states into, and the float layout
+    of ``fields`` (column offsets, stride)."""
+    import pymunk.batch as pb
+
+    force = np.zeros((n_bodies, 2))
+    force_buf = pb.Buffer()
+    force_buf.set_float_buf(force)
+    return force, force_buf, pb.Buffer(), pb.get_body_layout(fields)

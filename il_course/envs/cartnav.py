@@ -360,11 +360,8 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
     def _set_sim(self, states: np.ndarray) -> None:
         self._space, self._carts, self._shapes = _build(states)
         n_bodies = self._find_rows()
-        self._force = np.zeros((n_bodies, 2))  # (n_bodies, [fx, fy]) in body order
-        self._force_buf = pb.Buffer()
-        self._force_buf.set_float_buf(self._force)  # shares memory with self._force
-        self._read_buf = pb.Buffer()
-        layout = pb.get_body_layout(_STATE_FIELDS)
+        # forces (n_bodies, [fx, fy]) in body order, written in place and sent through _force_buf
+        self._force, self._force_buf, self._read_buf, layout = _common.batch_io(n_bodies, _STATE_FIELDS)
         self._stride = layout.float_stride
         self._col_p = layout[pb.BodyFields.POSITION][0]
         self._col_v = layout[pb.BodyFields.VELOCITY][0]

@@ -308,11 +308,8 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         n_bodies = len(row_of)  # the carts, the poles and the static body the grooves use
         self._cart_rows = np.array([row_of[c.id] for c in self._carts])
         self._pole_rows = np.array([row_of[p.id] for p in self._poles])
-        self._force = np.zeros((n_bodies, 2))  # (n_bodies, [fx, fy]) in body order
-        self._force_buf = pb.Buffer()
-        self._force_buf.set_float_buf(self._force)  # shares memory with self._force
-        self._read_buf = pb.Buffer()
-        layout = pb.get_body_layout(_STATE_FIELDS)
+        # forces (n_bodies, [fx, fy]) in body order, written in place and sent through _force_buf
+        self._force, self._force_buf, self._read_buf, layout = _common.batch_io(n_bodies, _STATE_FIELDS)
         self._stride = layout.float_stride
         self._col_angle = layout[pb.BodyFields.ANGLE][0]
         self._col_x = layout[pb.BodyFields.POSITION][0]

@@ -8,7 +8,7 @@ NBGRADER := PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m nbgrader
 LAB_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: lab test venv notebooks release grade feedback bench clean
+.PHONY: lab test venv notebooks release html grade feedback bench clean
 
 # (Re)build .venv when it is missing or older than the pins. torch comes as the CPU build pinned there.
 $(STAMP): environment.txt pyproject.toml
@@ -38,6 +38,13 @@ release: notebooks
 	  echo "release $$a"; \
 	  $(NBGRADER) generate_assignment "$$a" --force --log-level=WARN || exit 1; \
 	done
+
+# Executed lectures as HTML in _build/html/ (built, never committed). HTML_NOTEBOOKS picks others.
+HTML_NOTEBOOKS ?= lectures/*.ipynb
+HTML_DIR ?= _build/html
+html: $(STAMP)
+	$(VENV)/bin/jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=300 \
+	  --output-dir "$(HTML_DIR)" $(HTML_NOTEBOOKS)
 
 # Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv.
 # Already graded students are skipped; `make grade FORCE=1` grades everyone again. A submission

@@ -69,3 +69,13 @@ def test_release_grade_and_feedback(tmp_path):
     total = float(alice["max_score"])
     assert f"Score: {total} / {total})" in html["alice"] and "NotImplementedError" not in html["alice"]
     assert f"Score: 0.0 / {total})" in html["bob"] and "NotImplementedError" in html["bob"]
+
+
+def test_make_html_builds_executed_lectures(tmp_path):
+    lecture = sorted((ROOT / "lectures").glob("*.ipynb"))[0]  # the fastest; all run in test_notebooks
+    venv = Path(sys.executable).parent.parent
+    proc = subprocess.run(["make", "html", f"HTML_NOTEBOOKS={lecture}", f"HTML_DIR={tmp_path}",
+                           f"VENV={venv}", "-o", f"{venv}/.installed"], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    html = (tmp_path / lecture.with_suffix(".html").name).read_text()
+    assert "data:image/png;base64" in html and "Traceback" not in html

@@ -221,9 +221,13 @@ def test_with_noise_is_seeded_clipped_and_delegates_reset():
 
 
 def test_stateless_experts_accept_reset():
-    for expert in (LQRExpert(), GoalPDExpert()):
+    states = {LQRExpert: np.full((5, 4), 0.01), GoalPDExpert: np.tile([0.0, 0.0, 0.1, 0.0, 1.0, -1.0], (5, 1))}
+    for cls, state in states.items():
+        expert = cls()
+        before = expert(state)
         expert.reset(np.random.default_rng(0), n=5, index=np.array([1]))
         expert.reset()
+        np.testing.assert_array_equal(expert(state), before)  # nothing per-episode to redraw
 
 
 def test_cartpole_constants_match_the_field_notes():

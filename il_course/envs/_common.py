@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from gymnasium import logger as gym_logger
 from gymnasium.utils import seeding
 
 RENDER_MODES = ["rgb_array"]
@@ -85,3 +86,26 @@ def batch_io(n_bodies: int, fields):
     force_buf = pb.Buffer()
     force_buf.set_float_buf(force)
     return force, force_buf, pb.Buffer(), pb.get_body_layout(fields)
+
+
+def vector_actions(env, actions, act_dim: int) -> np.ndarray:
+    """A vector env's ``actions`` checked: (num_envs, act_dim) float32, finite, after a reset."""
+    if env._space is None:
+        raise RuntimeError("call reset() before step()")
+    act = np.asarray(actions, dtype=np.float32)
+    if act.shape != (env.num_envs, act_dim):
+        raise ValueError(f"actions must have shape ({env.num_envs}, {act_dim}), got {act.shape}")
+    if not np.isfinite(act).all():
+        raise ValueError("actions contain NaN or inf")
+    return act
+
+
+def can_render(env) -> bool:
+    """False (with gymnasium's warning) when ``env`` was made without ``render_mode="rgb_array"``;
+    an error before the first reset."""
+    if env.render_mode is None:
+        gym_logger.warn("render() needs render_mode='rgb_array' at construction")
+        return False
+    if env._state is None:
+        raise RuntimeError("call reset() before render()")
+    return True

@@ -316,11 +316,8 @@ class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         return state.astype(np.float32), reward, success or collision, False, self._info(success, collision)
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+        if not _common.can_render(self):
             return None
-        if self._state is None:
-            raise RuntimeError("call reset() before render()")
         return _render_frame(self._state, self._obstacle)
 
     def close(self):
@@ -410,13 +407,7 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         return states.astype(np.float32), self._infos(false, false.copy())
 
     def step(self, actions):
-        if self._space is None:
-            raise RuntimeError("call reset() before step()")
-        act = np.asarray(actions, dtype=np.float32)
-        if act.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {act.shape}")
-        if not np.isfinite(act).all():
-            raise ValueError("actions contain NaN or inf")
+        act = _common.vector_actions(self, actions, 2)
         self._force[self._cart_rows] = np.clip(act, -1.0, 1.0).astype(np.float64) * MAX_FORCE
         space, fbuf = self._space, self._force_buf
         for _ in range(SUBSTEPS):
@@ -458,11 +449,8 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         return state.astype(np.float32), reward, terminated, truncated, self._infos(success, collision)
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+        if not _common.can_render(self):
             return None
-        if self._state is None:
-            raise RuntimeError("call reset() before render()")
         return tuple(_render_frame(s, self._obstacle) for s in self._state)
 
     def close_extras(self, **kwargs):

@@ -242,11 +242,8 @@ class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         return obs, 1.0, terminated, False, {"state": state.copy(), "is_success": not terminated}
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+        if not _common.can_render(self):
             return None
-        if self._state is None:
-            raise RuntimeError("call reset() before render()")
         return _render_frame(self._state)
 
     def close(self):
@@ -366,13 +363,7 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         return obs, self._infos(np.zeros(self.num_envs, dtype=np.bool_))
 
     def step(self, actions):
-        if self._space is None:
-            raise RuntimeError("call reset() before step()")
-        act = np.asarray(actions, dtype=np.float32)
-        if act.shape != (self.num_envs, 1):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {act.shape}")
-        if not np.isfinite(act).all():
-            raise ValueError("actions contain NaN or inf")
+        act = _common.vector_actions(self, actions, 1)
         self._force[self._cart_rows, 0] = np.clip(act[:, 0], -1.0, 1.0).astype(np.float64) * MAX_FORCE
         space, fbuf = self._space, self._force_buf
         for _ in range(SUBSTEPS):
@@ -410,11 +401,8 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         return obs, reward, terminated, truncated, self._infos(is_success)
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() needs render_mode='rgb_array' at construction")
+        if not _common.can_render(self):
             return None
-        if self._state is None:
-            raise RuntimeError("call reset() before render()")
         return tuple(_render_frame(s) for s in self._state)
 
     def close_extras(self, **kwargs):

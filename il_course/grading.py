@@ -185,10 +185,11 @@ class Course:
         return {p.name: nbformat.read(p, as_version=4) for p in sorted(folder.glob("*.ipynb"))}
 
     def autograde(self, assignment: str,
-                  submissions: Mapping[str, Mapping[str, nbformat.NotebookNode | str | Path]]
-                  ) -> dict[str, list[NotebookGrade]]:
+                  submissions: Mapping[str, Mapping[str, nbformat.NotebookNode | str | Path]],
+                  *nbgrader_args: str) -> dict[str, list[NotebookGrade]]:
         """Autograde ``submissions`` ({student: {notebook file name: notebook or path}}) in one
-        real ``nbgrader autograde --force`` run; returns {student: [NotebookGrade per notebook]}."""
+        real ``nbgrader autograde --force`` run (``nbgrader_args`` appended, e.g. a config
+        override); returns {student: [NotebookGrade per notebook]}."""
         for student, notebooks in submissions.items():
             if not re.fullmatch(r"[A-Za-z0-9_.-]+", student):
                 raise ValueError(f"student ids are letters, digits, '_', '-' and '.', got {student!r}")
@@ -200,7 +201,7 @@ class Course:
                 if isinstance(nb, str | Path):
                     nb = nbformat.read(nb, as_version=4)
                 nbformat.write(nb, folder / name)
-        self.nbgrader("autograde", assignment, "--force")
+        self.nbgrader("autograde", assignment, "--force", *nbgrader_args)
         return {s: self.grades(assignment, s) for s in submissions}
 
     def grades(self, assignment: str, student: str) -> list[NotebookGrade]:

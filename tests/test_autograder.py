@@ -111,3 +111,25 @@ def test_autograder(assignment, tmp_path):
     survivors = [s for s, ok in caught.items() if not ok]
     assert not survivors, f"mutants that scored full marks: {survivors}\n\n{report}"
     print(report)
+
+
+def test_a_hanging_answer_costs_only_its_own_points(tmp_path):
+    """An answer cell that never finishes hits the per-cell timeout: that function's tests fail,
+    every other function is still graded (here with the timeout cut to 10 s to keep CI short)."""
+    assignment = ASSIGNMENTS[0]
+    course = Course.create(tmp_path / "course", [assignment])
+    ((name, rel),) = course.release(assignment).items()
+    sol = read_nb(ROOT / "solutions" / assignment / name)
+    first, *others = answer_cells(sol)
+    hanging = fill_answers(rel, sol, {first: "import time\nwhile True:\n    time.sleep(0.1)"})
+    grades = course.autograde(assignment, {"solution": {name: fill_answers(rel, sol)},
+                                           "hanging": {name: hanging}},
+                              "--ExecutePreprocessor.timeout=10")
+    full, hung = grades["solution"][0], grades["hanging"][0]
+    assert full.score == full.max_score
+    print(hung.table())
+    assert 0 < hung.score < full.max_score, hung.table()
+    # the hanging function's tests fail; the others' tests pass as in the solution
+    assert any(c.error for c in hung.cells)
+    assert [c.grade_id for c in hung.cells if c.score == c.max_score] == \
+        [c.grade_id for c in hung.cells if first not in c.grade_id], hung.table()

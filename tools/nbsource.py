@@ -1,4 +1,4 @@
-"""Percent-format notebook sources <-> notebooks (see DEVELOPING.md, "Notebook source format").
+"""Percent-format notebook sources -> notebooks (see DEVELOPING.md, "Notebook source format").
 
     python tools/nbsource.py build           # notebooks/**/*.py -> lectures/*.ipynb, solutions/NN/NN.ipynb
     python tools/nbsource.py check           # exit 1 when a committed notebook differs from its source

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -34,6 +35,42 @@ def load_mutants(assignment: str) -> list[dict]:
     names = [m["name"] for m in mutants]
     assert len(set(names)) == len(names), f"{path.name}: mutant names repeat"
     return mutants
+
+
+_EQUIVALENT = re.compile(r"^# %% equivalent=(\S+) cell=(\S+)\s*$")
+
+
+def load_equivalents(assignment: str) -> dict[str, dict[str, str]]:
+    """Correct answers written differently from the reference (tests/equivalents/NN_topic.py):
+    {name: {answer cell grade_id: source}}. Each must score full marks.
+
+    The file is cells of Python; a cell starts with ``# %% equivalent=NAME cell=GRADE_ID``. Cells
+    that share a NAME form one submission (for answers that span several functions); every other
+    answer cell of that submission keeps the reference solution.
+    """
+    path = ROOT / "tests" / "equivalents" / f"{assignment}.py"
+    if not path.exists():
+        return {}
+    out: dict[str, dict[str, str]] = {}
+    current, lines = None, []
+
+    def flush():
+        if current is not None:
+            name, cell = current
+            assert cell not in out.setdefault(name, {}), f"{path.name}: {name} replaces {cell} twice"
+            out[name][cell] = "\n".join(lines).strip("\n") + "\n"
+
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        match = _EQUIVALENT.match(line)
+        if match:
+            flush()
+            current, lines = match.groups(), []
+        elif line.startswith("# %%"):
+            raise AssertionError(f"{path.name}:{number}: a cell marker is '# %% equivalent=NAME cell=GRADE_ID'")
+        elif current is not None:
+            lines.append(line)
+    flush()
+    return out
 
 
 @pytest.fixture(scope="session")

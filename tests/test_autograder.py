@@ -4,6 +4,8 @@ runs in a throw-away course with its own gradebook:
 - the committed exercises/ equals what `make release` generates from solutions/;
 - the solution scores full marks and the untouched release exactly 0;
 - every mutant (a common wrong answer, tests/mutants/NN_topic.json) loses points;
+- every equivalent (a correct answer written differently, tests/equivalents/NN_topic.py) scores
+  full marks;
 - tampering with test cells or with numpy changes nothing.
 """
 
@@ -13,7 +15,7 @@ import json
 
 import nbformat
 import pytest
-from conftest import ASSIGNMENTS, ROOT, load_mutants, read_nb
+from conftest import ASSIGNMENTS, ROOT, load_equivalents, load_mutants, read_nb
 
 from il_course.grading import Course, answer_cells, fill_answers, solution_answer
 
@@ -95,6 +97,8 @@ def test_autograder(assignment, tmp_path):
     }
     for m in mutants:
         submissions[f"mutant-{m['name']}"] = fill_answers(rel, sol, mutate(sol, m))
+    for eq_name, cells in load_equivalents(assignment).items():
+        submissions[f"equivalent-{eq_name}"] = fill_answers(rel, sol, cells)
     grades = course.autograde(assignment, {s: {name: nb} for s, nb in submissions.items()})
     score = {s: g[0] for s, g in grades.items()}
 
@@ -110,6 +114,8 @@ def test_autograder(assignment, tmp_path):
     caught = {s: g.score < full.max_score for s, g in score.items() if s.startswith("mutant-")}
     survivors = [s for s, ok in caught.items() if not ok]
     assert not survivors, f"mutants that scored full marks: {survivors}\n\n{report}"
+    short = [s for s, g in score.items() if s.startswith("equivalent-") and g.score < full.max_score]
+    assert not short, f"correct answers written differently that lost points: {short}\n\n{report}"
     print(report)
 
 

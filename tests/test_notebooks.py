@@ -7,7 +7,7 @@ import time
 
 import nbformat
 import pytest
-from conftest import ASSIGNMENTS, EXERCISES, LECTURES, ROOT, SOLUTIONS, load_mutants, read_nb
+from conftest import ASSIGNMENTS, EXERCISES, LECTURES, ROOT, SOLUTIONS, load_equivalents, load_mutants, read_nb
 
 import nbsource
 from il_course.grading import answer_cells
@@ -69,6 +69,20 @@ def test_every_graded_function_has_three_mutants(assignment):
     for grade_id in cells:
         n = sum(m["cell"] == grade_id for m in mutants)
         assert n >= 3, f"{assignment}: answer cell {grade_id} has {n} mutants, needs >= 3"
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_every_graded_function_has_an_equivalent(assignment):
+    """A correct answer written unlike the reference (loops, einsum, another formulation) must score
+    full marks: each graded function has at least one in tests/equivalents/NN_topic.py."""
+    (solution,) = [p for p in SOLUTIONS if p.parent.name == assignment]
+    cells = answer_cells(read_nb(solution))
+    equivalents = load_equivalents(assignment)
+    covered = {cell for replaced in equivalents.values() for cell in replaced}
+    unknown = covered - set(cells)
+    assert not unknown, f"{assignment}: equivalents replace unknown answer cells {sorted(unknown)}"
+    missing = [grade_id for grade_id in cells if grade_id not in covered]
+    assert not missing, f"{assignment}: no equivalent in tests/equivalents/{assignment}.py for {missing}"
 
 
 _VOLATILE = re.compile(r"0x[0-9a-f]{6,}")

@@ -73,6 +73,7 @@ feedback: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_envs.py
+	$(PY) benchmarks/bench_irl.py
 	$(PY) benchmarks/bench_notebooks.py
 
 clean:

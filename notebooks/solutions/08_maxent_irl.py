@@ -20,7 +20,7 @@
 # | `mdp.p0` | `(S,)` | $p_0(s)$ |
 # | `mdp.horizon` | int | $T$: a trajectory is $s_0, a_0, \dots, a_{T-1}, s_T$ |
 # | `mdp.phi` | `(S, K)` | state features $\phi(s)$ |
-# | `reward` | `(S,)` or `(S, A)` | $r(s)$ or $r(s, a)$, earned at $(s_t, a_t)$ for $t = 0, \dots, T-1$; $s_T$ earns nothing |
+# | `reward` | `(S,)` or `(S, A)` | $r(s)$ or $r(s, a)$, earned at $(s_t, a_t)$, $t = 0, \dots, T-1$; not at $s_T$ |
 # | `Q`, `policy` | `(T, S, A)` | $Q_t(s, a)$, $\pi_t(a \mid s)$ for $t = 0, \dots, T-1$ |
 # | `V` | `(T+1, S)` | $V_t(s)$ for $t = 0, \dots, T$, with $V_T = 0$ |
 # | visitation `D` | `(T, S)` | $D_t(s) = p(s_t = s)$ for $t = 0, \dots, T-1$: every row sums to 1, all of `D` to $T$ |
@@ -160,7 +160,8 @@ rng = np.random.default_rng(0)
 mdp = M.random_mdp(4, 3, horizon=5, rng=rng)
 r_s = rng.normal(size=4)
 Q, V, policy = soft_value_iteration(mdp, r_s)
-for x, shape, name in ((Q, (5, 4, 3), "Q (T, S, A)"), (V, (6, 4), "V (T+1, S)"), (policy, (5, 4, 3), "policy (T, S, A)")):
+for x, shape, name in ((Q, (5, 4, 3), "Q (T, S, A)"), (V, (6, 4), "V (T+1, S)"),
+                       (policy, (5, 4, 3), "policy (T, S, A)")):
     assert_shape(x, shape, name=name)
     assert_dtype(x, "float64", name=name)
 assert_close(V[5], 0.0, name="V[T]: nothing is earned after the last action")
@@ -258,8 +259,9 @@ for _s0 in range(3):  # the soft value of every start state
                  name=f"hidden: J from state {_s0} vs V_0")
 _best = entropy_regularised_return(_mdp, _r_sa, _pi)
 for _i in range(60):
-    _other = _rng.dirichlet(np.ones(2), size=(3, 3)) if _i % 2 else 0.95 * _pi + 0.05 * _rng.dirichlet(np.ones(2), size=(3, 3))
-    assert entropy_regularised_return(_mdp, _r_sa, _other) <= _best + 1e-12, "hidden: a policy beats the soft-optimal one"
+    _noise = _rng.dirichlet(np.ones(2), size=(3, 3))
+    _other = _noise if _i % 2 else 0.95 * _pi + 0.05 * _noise
+    assert entropy_regularised_return(_mdp, _r_sa, _other) <= _best + 1e-12, "hidden: a policy beats the soft one"
 ### END HIDDEN TESTS
 
 # %% tests id=test_soft_value_iteration_extreme_rewards points=2

@@ -103,7 +103,7 @@ goal_a, goal_b = world_a.grid.state(6, 12), world_b.grid.state(6, 12)
 print(world_a, trans_a, sep="\n")
 print(f"a dense P would hold {world_a.P.size} numbers, {np.count_nonzero(world_a.P)} of them nonzero")
 
-# the best path in A (ordinary value iteration), and what copying its actions cell by cell does in B
+# the best path in A (ordinary value iteration), and what copying its policy cell by cell does in B
 best_a = M.expert_policy(world_a, world_a.phi @ THETA_TRUE)
 copied_b = np.full((T, world_b.n_states, 4), 0.25)
 for s_b, (row, col) in enumerate(world_b.grid.cell_of_state):
@@ -111,8 +111,9 @@ for s_b, (row, col) in enumerate(world_b.grid.cell_of_state):
         copied_b[:, s_b] = best_a[:, world_a.grid.state_of_cell[row, col]]
 path_a, _ = M.sample_trajectories(world_a, best_a, 1, np.random.default_rng(0))
 path_b, _ = M.sample_trajectories(world_b, copied_b, 1, np.random.default_rng(0))
-print(f"the best path of A ends in the goal: {path_a[0, -1] == goal_a}; its policy, copied cell by cell in B, ends at cell "
-      f"{tuple(world_b.grid.cell_of_state[path_b[0, -1]].tolist())}, in the goal: {path_b[0, -1] == goal_b}")
+end_b = tuple(world_b.grid.cell_of_state[path_b[0, -1]].tolist())
+print(f"the best path of A ends in the goal: {path_a[0, -1] == goal_a}; its policy, copied cell by cell in B, "
+      f"ends at cell {end_b}, in the goal: {path_b[0, -1] == goal_b}")
 assert path_a[0, -1] == goal_a and path_b[0, -1] != goal_b
 
 fig, axes = plt.subplots(1, 2, figsize=(13, 3.8))
@@ -123,14 +124,15 @@ for ax, world, path, name in ((axes[0], world_a, path_a, "world A: the best path
 plt.show()
 
 # %% [markdown]
-# Copying actions fails as soon as the walls move; a reward ("roads are pleasant, mud is not, the
+# Copying the policy fails as soon as the walls move; a reward ("roads are pleasant, mud is not, the
 # goal is what matters") would still say where to go. Inverse RL recovers that reward from
 # demonstrations.
 #
 # The transitions are kept as **successor lists** (`il_course.sparse`): for every state and
 # action, the states it can lead to and their probabilities, here exactly one (the dense
-# `P[s, a, s']` is almost all zeros, printed above); section 7 measures what that saves. `trans.expect(V)` computes $\sum_{s'} P(s' \mid s, a) V(s')$ for every
-# $(s, a)$ and `trans.push(w)` moves mass one step forward, $\sum_{s,a} w(s, a) P(s' \mid s, a)$.
+# `P[s, a, s']` is almost all zeros, printed above); section 7 measures what that saves.
+# `trans.expect(V)` computes $\sum_{s'} P(s' \mid s, a) V(s')$ for every $(s, a)$ and
+# `trans.push(w)` moves mass one step forward, $\sum_{s,a} w(s, a) P(s' \mid s, a)$.
 
 # %% [markdown]
 # ## 2. The maximum-entropy expert
@@ -355,7 +357,11 @@ assert causal_gamble < 0.5 < joint_gamble and joint_win > 0.9
 # minus feature expectation of the *current policy*". That is only right if the current policy is
 # the soft-optimal policy of the current reward, computed exactly by a full soft value iteration
 # and forward pass as here; the counts of any other policy (a partly trained one, an optimal
-# one) give a different vector, which is not the gradient of anything (section 6a measures one).
+# one) give a different vector, which is not the gradient of the likelihood (section 6a measures
+# one). With stochastic dynamics the same $g$ is the gradient of the causal model's objective
+# $\frac1n \sum_i [\theta^\top F(\xi_i) - V^\theta_0(s^i_0)]$, whose expectation over the
+# dynamics' randomness is the expected log-likelihood of the demonstrations (the exercise
+# derives it and checks it by Monte Carlo).
 #
 # The likelihood is concave in $\theta$ (its Hessian is $-\mathrm{Cov}_\theta[F]$), and the
 # gradient vanishes exactly when the soft-optimal policy's feature counts equal the expert's:
@@ -402,8 +408,9 @@ for theta in (np.zeros(4), np.random.default_rng(2).normal(size=4)):
     assert rel < 1e-6
 
 # %% [markdown]
-# **Gradient steps to convergence.** Plain gradient ascent works but is slow here: mud is rarely
-# visited, so its count varies little and the likelihood is flat in that direction. Since the
+# **Gradient steps to convergence.** Plain gradient ascent works but is slow here (measured
+# below on one seed): mud is rarely visited, so its count varies little and the likelihood is
+# flat in that direction (section 4 prints the eigenvalues). Since the
 # Hessian is $-\mathrm{Cov}_\theta[F]$, we precondition every step by the inverse of the
 # demonstrations' own feature-count covariance (its pseudo-inverse, as it is singular, see
 # section 4), a fixed approximation of the Hessian at the optimum; the fixed point is the same.
@@ -463,6 +470,18 @@ for seed in SEEDS:
                      nll_irl=nll(irl_a, held_s, held_a), nll_true=nll(expert_a, held_s, held_a), nll_bc=bc_nll))
     print(f"seed {seed}: {len(history):3d} steps, max |feature gap| {np.abs(g).max():.1e}, "
           f"theta - theta_plain = {np.round(theta - theta[0], 3)}, corr(r_hat, r*) = {runs[-1]['corr']:.4f}")
+
+
+# plain gradient ascent on seed 0, for comparison: a fixed step of 0.05 (larger steps oscillate)
+theta_plain, target = np.zeros(4), expert_feature_counts(world_a.phi, runs[0]["states"])
+for plain_steps in range(1, 5001):
+    g = maxent_gradient(trans_a, world_a.phi, theta_plain, runs[0]["states"], T)
+    if np.abs(g).max() < 1e-4:
+        break
+    theta_plain = theta_plain + 0.05 * g
+print(f"plain gradient ascent on seed 0: {plain_steps} steps to the same tolerance (preconditioned: "
+      f"{runs[0]['steps']}); largest difference of the two thetas {np.abs(theta_plain - runs[0]['theta']).max():.1e}")
+assert plain_steps > 3 * runs[0]["steps"] and np.abs(theta_plain - runs[0]["theta"]).max() < 1e-2
 
 
 def spread(key, fmt=".4f"):
@@ -526,8 +545,9 @@ plt.show()
 # cells get the same reward whatever the expert thinks of them individually, and any part of the
 # true reward outside the span of the features is invisible. Our true reward lies in that span by
 # construction; that is why the correlation above is close to 1, and a real expert would not be
-# so obliging. A feature that no trajectory can reach within $T$ steps would get no gradient at
-# all and keep its initial weight. The **scale**, on the other hand, is identified: the model
+# so obliging (measured below: an expert who also avoids one particular road cell). A feature
+# that no trajectory can reach within $T$ steps gets no gradient at all (both of its counts are 0
+# in the formula of section 3) and keeps its initial weight. The **scale**, on the other hand, is identified: the model
 # fixes the expert's "temperature" to 1, so doubling $\theta$ makes the predicted expert more
 # deterministic and the likelihood worse. (If the real expert were noisier or more precise than
 # the model assumes, the recovered reward would be scaled accordingly.)
@@ -542,12 +562,48 @@ ll = {k: mean_log_likelihood(trans_a, world_a.phi, k * theta_hat, run["states"],
       for k in (1.0, 2.0, 0.5)}
 print(f"theta + 5: max |change in the policy| = {np.abs(pi_shift - pi_hat).max():.1e}")
 print(f"eigenvalues of the demonstrations' feature-count covariance: {np.round(eigenvalues, 6)}; "
-      f"eigenvector of the smallest: {np.round(eigenvectors[:, 0], 3)}")
+      f"eigenvector of the smallest, up to sign: {np.round(np.abs(eigenvectors[:, 0]), 3)}")
 print(f"mean log-likelihood of the demonstrations at theta_hat {ll[1.0]:.3f}, at 2 theta_hat {ll[2.0]:.3f}, "
       f"at theta_hat / 2 {ll[0.5]:.3f}")
 assert np.abs(pi_shift - pi_hat).max() < 1e-12
 assert abs(eigenvalues[0]) < 1e-9 and np.allclose(np.abs(eigenvectors[:, 0]), 0.5)
 assert ll[1.0] > ll[2.0] and ll[1.0] > ll[0.5]
+
+# %% [markdown]
+# **A reward the features cannot express.** Give the expert a private dislike: one road cell on
+# its usual route, (2, 8), costs it 3 more per step than any other road cell ("a pothole"). The
+# terrain features cannot single out that cell. The fit still matches the feature expectations,
+# as it must, but the learned reward can only spread the dislike over all road cells, so it
+# correlates less with the true reward and explains held-out demonstrations less well than
+# the true reward does.
+
+# %%
+pothole = world_a.grid.state(2, 8)
+r_pothole = world_a.phi @ THETA_TRUE
+r_pothole[pothole] -= 3.0
+_, _, expert_pothole = soft_value_iteration(trans_a, r_pothole, T)
+for run in runs:
+    rng = np.random.default_rng(500 + run["seed"])
+    s, a = M.sample_trajectories(world_a, expert_pothole, N_DEMOS, rng)
+    held_s, held_a = M.sample_trajectories(world_a, expert_pothole, N_HELD_OUT, rng)
+    theta, g, _ = fit_reward(trans_a, world_a.phi, s, T)
+    _, _, pi_fit = soft_value_iteration(trans_a, world_a.phi @ theta, T)
+    run["pothole_gap"] = np.abs(g).max()
+    run["pothole_corr"] = np.corrcoef(world_a.phi @ theta, r_pothole)[0, 1]
+    run["pothole_nll_excess"] = nll(pi_fit, held_s, held_a) - nll(expert_pothole, held_s, held_a)
+    run["pothole_road"] = theta[1] - theta[0]
+print("expert with a pothole: max |feature gap|", spread("pothole_gap", ".1e"))
+print("  correlation of the learned reward with the true one:", spread("pothole_corr"),
+      f"(without the pothole: {spread('corr')})")
+print("  road weight relative to plain:", spread("pothole_road"), f"(true: {THETA_TRUE[1] - THETA_TRUE[0]:.1f} "
+      f"on every road cell but one)")
+print("  held-out NLL minus the true reward's (nats per trajectory):", spread("pothole_nll_excess"))
+for run in runs:
+    run["nll_excess"] = run["nll_irl"] - run["nll_true"]
+print("  ... and without the pothole:", spread("nll_excess"))
+assert all(run["pothole_gap"] < 1e-3 for run in runs)
+assert max(run["pothole_corr"] for run in runs) < min(run["corr"] for run in runs)
+assert min(run["pothole_nll_excess"] for run in runs) > max(run["nll_excess"] for run in runs)
 
 # %% [markdown]
 # ## 5. Transfer: the walls move
@@ -617,8 +673,8 @@ plt.show()
 # ### 6a. A hard max instead of the soft max
 #
 # Replace $\log\sum\exp$ by $\max$ (ordinary value iteration) and "expected feature counts" by
-# those of the resulting optimal policy. The optimal policy is deterministic: it gives most of the
-# expert's actions probability 0, the likelihood is $-\infty$, and its counts jump between
+# those of the resulting optimal policy. The optimal policy is deterministic: it gives many of
+# the expert's actions probability 0, the likelihood is $-\infty$, and its counts jump between
 # integer paths instead of moving smoothly with $\theta$, so they cannot match the expert's
 # averages. (Max-margin planning, Ratliff et al. 2006, from deck 001's itinerary, does use the
 # hard max, legitimately: its objective is a margin between the expert's path and the best

@@ -630,7 +630,7 @@ assert_close(maxent_gradient(_mdp, _th, _few), _fd, rtol=1e-6, atol=1e-7, name="
 
 # %% tests id=test_maxent_gradient_extreme_rewards points=1
 # Rewards up to +-1000 (theta large): finite, no warnings, and still the enumeration's answer.
-theta = np.array([300.0, -400.0, 250.0])  # rewards between -400 and 550 on the grid
+theta = np.array([300.0, -400.0, 250.0])  # rewards from -400 to +250 per step on the grid
 with warnings.catch_warnings():
     warnings.simplefilter("error")
     g = maxent_gradient(grid, theta, demo_states)

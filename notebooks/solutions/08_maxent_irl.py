@@ -445,7 +445,7 @@ assert_close(state_visitation(chain, _left_then_right, p0=np.eye(4)[2]), np.eye(
 # $L(\theta) = \frac1n \sum_i \big[\theta^\top F(\xi_i) - V^\theta_0(s^i_0)\big]$, the maximum
 # causal entropy objective; $\log \prod_t \pi^\theta_t(a^i_t \mid s^i_t)$ differs from it by terms
 # $\mathbb{E}[V_{t+1} \mid s_t, a_t] - V_{t+1}(s_{t+1})$ that average to zero under the true
-# dynamics, so $g$ is the gradient of the demonstrations' expected log-likelihood.
+# dynamics, so $g$ is an unbiased estimate of the gradient of the expected log-likelihood.
 #
 # Requirements: the mean over demonstrations (not the sum); $s_T$ has no feature count; finite and
 # silent for rewards up to $\pm 1000$. Use your two functions above.

@@ -13,6 +13,7 @@ stateless ones ignore it.
 | ``il_course/CartPole-v0``     | :class:`LQRExpert`         | ``a = clip(-K s)``, K from the linearised pymunk simulator |
 | ``il_course/CartNav-v0``      | :class:`GoalPDExpert`      | PD force towards the goal                     |
 | ``il_course/CartNavObstacle-v0`` | :class:`TwoWayObstacleExpert` | PD via a waypoint left or right of the obstacle, side drawn per episode |
+| ``il_course/CartRing-v0``    | :class:`RingExpert`        | drives round the ring at 1 m/s, within ~1 cm of its centre line |
 
 :func:`with_noise` wraps any expert so that it executes ``a + eps, eps ~ N(0, Sigma)`` while
 ``.expert`` still gives the clean labels (DART).
@@ -27,11 +28,13 @@ import numpy as np
 
 from il_course.envs import cartnav as _nav
 from il_course.envs import cartpole as _cp
+from il_course.envs import cartring as _ring
 
 __all__ = [
     "GoalPDExpert",
     "LQRExpert",
     "NoisyExpert",
+    "RingExpert",
     "TwoWayObstacleExpert",
     "cartpole_lqr_gain",
     "discrete_lqr",
@@ -238,6 +241,53 @@ class TwoWayObstacleExpert:
         )
 
 
+# ---- CartRing: drive round the ring ------------------------------------------------------
+class RingExpert(_Stateless):
+    """Drives round the CartRing road counter-clockwise at ``speed``, on the centre line.
+
+    On the state (x, y, vx, vy), with r = |p|, the outward unit vector r_hat = p / r, the
+    counter-clockwise tangent t_hat and the current tangential speed v_t = v . t_hat, it asks for
+    the velocity ``v_d = speed t_hat + k_r (R - r) r_hat`` and pushes with
+
+        a = [k_v (v_d - v) + ln(1 / DAMPING) v - (v_t^2 / r) r_hat] * CART_MASS / MAX_FORCE,
+
+    shrunk as a vector (direction kept) until it fits in [-1, 1]^2: a velocity servo, plus the
+    force that cancels the floor's friction, plus the centripetal force of the circle it is on.
+    Using the *current* tangential speed in the centripetal term (not ``speed``) keeps the cart
+    within about 1 cm of the centre line from the first step, while it accelerates from rest
+    (measured: at most 0.0125 m over 200 episodes of 1600 steps). Its demonstrations therefore
+    never show how to come back from an offset: the clean setting for covariate shift.
+
+    Args:
+        speed: m/s along the road (> 0).
+        k_v: 1/s, gain of the velocity servo.
+        k_r: 1/s, how fast the desired velocity points back to the centre line per m of offset.
+    """
+
+    state_dim, act_dim = 4, 2
+
+    def __init__(self, speed: float = 1.0, k_v: float = 3.0, k_r: float = 1.5):
+        for name, v in (("speed", speed), ("k_v", k_v), ("k_r", k_r)):
+            if not (isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        self.speed, self.k_v, self.k_r = float(speed), float(k_v), float(k_r)
+
+    def __call__(self, state) -> np.ndarray:
+        s, single = _as_batch(state, 4)
+        p, v = s[:, 0:2], s[:, 2:4]
+        r = np.maximum(np.hypot(p[:, 0], p[:, 1]), 1e-9)[:, None]  # (N, 1); the origin is off the road
+        r_hat = p / r
+        t_hat = np.stack([-r_hat[:, 1], r_hat[:, 0]], axis=1)
+        v_t = np.einsum("ij,ij->i", v, t_hat)[:, None]
+        v_d = self.speed * t_hat + self.k_r * (_ring.RING_RADIUS - r) * r_hat
+        accel = self.k_v * (v_d - v) + np.log(1.0 / _nav.DAMPING) * v - (v_t**2 / r) * r_hat
+        u = accel * (_nav.CART_MASS / _nav.MAX_FORCE)
+        return _out(u / np.maximum(1.0, np.abs(u).max(axis=1, keepdims=True)), single)
+
+    def __repr__(self) -> str:
+        return f"RingExpert(speed={self.speed}, k_v={self.k_v}, k_r={self.k_r})"
+
+
 # ---- noise injection --------------------------------------------------------------------
 class NoisyExpert:
     """Executes ``clip(expert(s) + eps, -1, 1)`` with ``eps ~ N(0, cov)`` drawn from ``rng``.
@@ -315,6 +365,8 @@ _BY_CLASS = {
     _nav.CartNavObstacleEnv: "il_course/CartNavObstacle-v0",
     _nav.CartNavObstacleVectorEnv: "il_course/CartNavObstacle-v0",
 }
+_DEFAULTS["il_course/CartRing-v0"] = RingExpert
+_BY_CLASS[_ring.CartRingEnv] = _BY_CLASS[_ring.CartRingVectorEnv] = "il_course/CartRing-v0"
 
 
 def expert_for(env_or_id):

@@ -49,6 +49,10 @@ __all__ = [
     "ValueIterationResult",
     "expert_policy",
     "enumerate_trajectories",
+    "ROPE",
+    "FALLEN",
+    "tightrope",
+    "imitation_cost",
 ]
 
 #: Gridworld actions, in this order. Rows grow downwards, so "up" is row - 1.
@@ -672,3 +676,71 @@ def value_iteration(mdp: TabularMDP, reward: np.ndarray | None = None, *, tie_at
 def expert_policy(mdp: TabularMDP, reward: np.ndarray | None = None) -> np.ndarray:
     """The deterministic optimal policy of :func:`value_iteration`: ``(T, S, A)`` one-hot float64."""
     return value_iteration(mdp, reward).policy
+
+
+# --------------------------------------------------------------------------------------------
+# compounding errors (unit 03): the tightrope and the imitation cost
+# --------------------------------------------------------------------------------------------
+
+#: The tightrope's states.
+ROPE, FALLEN = 0, 1
+
+
+def tightrope(horizon: int, *, recovery: float = 0.0, n_actions: int = 2) -> TabularMDP:
+    """The worst case of behavior cloning (Ross and Bagnell 2010): a rope, and a fall from it.
+
+    Two states, ``ROPE = 0`` (where the walker starts) and ``FALLEN = 1``; ``n_actions`` actions,
+    of which action 0 is the expert's and every other one a mistake:
+
+    - on the rope, action 0 keeps the walker on it and any other action makes it fall;
+    - fallen, whatever it does, the walker is put back on the rope with probability
+      ``recovery`` and stays fallen otherwise. ``recovery = 0`` (the default) makes the fall
+      absorbing: one mistake leaves the expert's state distribution for good. With
+      ``recovery > 0`` the MDP is recoverable: a fall lasts ``1 / recovery`` steps on average.
+
+    The reward is ``r(s, a) = 1`` for action 0 and 0 otherwise, so :func:`expert_policy` gives
+    action 0 in both states (its choice on the rope is the only one the expert ever shows); the
+    imitation cost of a learner is :func:`imitation_cost` of that expert. ``phi`` is one-hot,
+    ``mdp.grid`` lays the two states out as a 1 x 2 grid.
+
+    Returns:
+        TabularMDP with P (2, A, 2), p0 = [1, 0], r (2, A), phi (2, 2).
+    """
+    if isinstance(n_actions, bool) or not isinstance(n_actions, (int, np.integer)) or n_actions < 2:
+        raise ValueError(f"n_actions must be an int >= 2 (action 0 and at least one mistake), got {n_actions!r}")
+    if isinstance(recovery, bool) or not isinstance(recovery, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= recovery <= 1.0:
+        raise ValueError(f"recovery must be a probability in [0, 1], got {recovery!r}")
+    A, r = int(n_actions), float(recovery)
+    P = np.zeros((2, A, 2))
+    P[ROPE, 0, ROPE] = 1.0
+    P[ROPE, 1:, FALLEN] = 1.0
+    P[FALLEN, :, ROPE] = r
+    P[FALLEN, :, FALLEN] = 1.0 - r
+    reward = np.zeros((2, A))
+    reward[:, 0] = 1.0
+    layout = GridLayout((1, 2), _readonly(np.zeros((1, 2), bool)), _readonly(np.zeros((1, 2), bool)),
+                        _readonly(np.array([[0, 0], [0, 1]])), _readonly(np.array([[0, 1]])),
+                        ("expert",) + tuple(f"mistake {i}" for i in range(1, A)),
+                        _readonly(np.zeros((A, 2), np.int64)))
+    return TabularMDP(P=P, p0=np.array([1.0, 0.0]), horizon=horizon, r=reward, phi=np.eye(2), grid=layout)
+
+
+def imitation_cost(expert: np.ndarray) -> np.ndarray:
+    """The 0-1 imitation cost of a deterministic expert: ``c_t(s, a) = 1`` if ``a != pi*_t(s)``, else 0.
+
+    Args:
+        expert: one-hot ``(S, A)`` or ``(T, S, A)`` (e.g. :func:`expert_policy`).
+
+    Returns:
+        float64 of the same shape, ``1 - expert``. ValueError if a row is not one-hot (a
+        stochastic expert has no single "right" action: define the cost you mean instead).
+    """
+    e = _as_float_array(expert, "expert")
+    if e.ndim not in (2, 3):
+        raise ValueError(f"expert must have shape (S, A) or (T, S, A), got {e.shape}")
+    one_hot = np.all((e == 0.0) | (e == 1.0), axis=-1) & (e.sum(axis=-1) == 1.0)
+    if not one_hot.all():
+        idx = tuple(int(i) for i in np.argwhere(~one_hot)[0])
+        raise ValueError(f"expert must be deterministic (one-hot rows), but row {idx} is {e[idx]}")
+    return 1.0 - e

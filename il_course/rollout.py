@@ -39,7 +39,8 @@ import numpy as np
 
 from il_course.data import Trajectory, flatten
 
-__all__ = ["rollout", "evaluate", "summarize", "wilson_interval", "Evaluation", "Trajectory", "flatten"]
+__all__ = ["rollout", "evaluate", "summarize", "wilson_interval", "Evaluation", "Trajectory", "flatten",
+           "success_at_horizons"]
 
 _DEFAULT_NUM_ENVS = 200
 
@@ -302,3 +303,40 @@ def summarize(trajectories: Sequence[Trajectory]) -> Evaluation:
 def evaluate(env_id: str, policy, n_episodes: int, seed: int, **kwargs) -> Evaluation:
     """Run `rollout` (same arguments, e.g. ``env_kwargs``, ``max_steps``) and `summarize` it."""
     return summarize(rollout(env_id, policy, n_episodes, seed, **kwargs))
+
+
+# --------------------------------------------------------------------------- several horizons at once
+
+def success_at_horizons(trajectories: Sequence[Trajectory], horizons: Sequence[int]) -> np.ndarray:
+    """Success rate at each horizon ``h``, read off episodes run to a horizon ``H >= max(horizons)``.
+
+    For tasks where success at horizon h means "no failure in the first h steps" and only a
+    failure ends an episode before its time limit (``il_course/CartRing-v0``,
+    ``il_course/CartPole-v0``): an episode succeeds at h iff it did not terminate within its first
+    h steps, i.e. ``not terminated or len(traj) > h``. Since neither these envs nor a stationary
+    policy know the time limit, this equals running a separate evaluation with ``max_steps=h``
+    (same seeds), at the cost of one rollout.
+
+    Args:
+        trajectories: episodes from :func:`rollout`, e.g. ``rollout(env_id, policy, n, seed,
+            max_steps=max(horizons))``.
+        horizons: the horizons h >= 1 to read off.
+
+    Returns:
+        ``(len(horizons),)`` float64, the fraction of episodes that succeed at each horizon.
+
+    Raises:
+        ValueError: an episode was truncated before ``max(horizons)`` (run the rollout with
+        ``max_steps=max(horizons)``), or the horizons are not positive ints.
+    """
+    trajectories = list(trajectories)
+    if not trajectories or not all(isinstance(t, Trajectory) for t in trajectories):
+        raise ValueError("success_at_horizons needs a non-empty list of Trajectory objects (from rollout)")
+    hs = [_check_count(h, "each horizon", 1) for h in np.atleast_1d(np.asarray(horizons, dtype=object)).tolist()]
+    length = np.array([len(t) for t in trajectories])
+    terminated = np.array([t.terminated for t in trajectories])
+    short = ~terminated & (length < max(hs))
+    if short.any():
+        raise ValueError(f"{int(short.sum())} episodes were truncated after {int(length[short].min())} steps, "
+                         f"before the longest horizon {max(hs)}: roll out with max_steps={max(hs)}")
+    return np.array([np.mean(~terminated | (length > h)) for h in hs], dtype=np.float64)

@@ -11,12 +11,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import il_course  # noqa: F401  (registers the envs)
-from il_course.envs import ENV_IDS, cartnav, cartpole, register_envs
-from il_course.experts import GoalPDExpert, expert_for
+from il_course.envs import ENV_IDS, cartnav, cartpole, cartring, register_envs
+from il_course.experts import GoalPDExpert, RingExpert, expert_for
 
 matplotlib.use("Agg")
 
-CARTPOLE, NAV, OBSTACLE = ENV_IDS
+CARTPOLE, NAV, OBSTACLE = ENV_IDS[:3]
+RING = "il_course/CartRing-v0"
 NOISE = (0.02, 0.05, 0.02, 0.05)
 
 
@@ -29,7 +30,7 @@ def test_registered_with_vector_entry_points_and_time_limits():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         register_envs()  # a second registration must not warn
-    limits = {CARTPOLE: 500, NAV: 200, OBSTACLE: 200}
+    limits = {CARTPOLE: 500, NAV: 200, OBSTACLE: 200, RING: 400}
     for env_id in ENV_IDS:
         spec = gym.spec(env_id)
         assert spec.vector_entry_point is not None
@@ -39,7 +40,8 @@ def test_registered_with_vector_entry_points_and_time_limits():
         assert isinstance(venv.unwrapped, (cartpole.CartPoleVectorEnv, cartnav._CartNavVectorBase))
 
 
-@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {}), (CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {})])
+@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {}), (CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {}),
+                                           (RING, {})])
 def test_check_env_with_warnings_as_errors(env_id, kwargs):
     env = gym.make(env_id, **kwargs)
     with warnings.catch_warnings():
@@ -50,7 +52,7 @@ def test_check_env_with_warnings_as_errors(env_id, kwargs):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_types_of_returned_values(env_id):
     env = gym.make(env_id)
-    state_dim = {CARTPOLE: 4, NAV: 6, OBSTACLE: 6}[env_id]
+    state_dim = {CARTPOLE: 4, NAV: 6, OBSTACLE: 6, RING: 4}[env_id]
     obs, info = env.reset(seed=0)
     for _ in range(3):
         assert obs.dtype == np.float32 and env.observation_space.contains(obs)
@@ -84,7 +86,7 @@ def _same(a, b):
             np.testing.assert_array_equal(x, y)
 
 
-@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {})])
+@pytest.mark.parametrize("env_id,kwargs", [(CARTPOLE, {"obs_noise": NOISE}), (NAV, {}), (OBSTACLE, {}), (RING, {})])
 def test_identical_seeds_give_identical_trajectories(env_id, kwargs):
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (150, gym.spec(env_id).make(**kwargs).action_space.shape[0])).astype(np.float32)
@@ -121,9 +123,10 @@ def test_envs_pickle_and_copy(env_id):
 
 
 # ---- batched == single --------------------------------------------------------------------
-def _random(lo=-1.2, hi=1.2):
+def _random(lo=-1.2, hi=1.2, act_dim=None):
     def policy(state, rng):
-        return rng.uniform(lo, hi, (state.shape[0], 2 if state.shape[1] == 6 else 1)).astype(np.float32)
+        dim = act_dim or (2 if state.shape[1] == 6 else 1)
+        return rng.uniform(lo, hi, (state.shape[0], dim)).astype(np.float32)
 
     return policy
 
@@ -157,6 +160,8 @@ CASES = [
     ("nav-expert", NAV, {}, 120, _expert_policy(NAV, 0.1), 250),
     ("obstacle-straight", OBSTACLE, {}, 100, _straight, 200),
     ("obstacle-expert", OBSTACLE, {}, 150, _expert_policy(OBSTACLE), 300),
+    ("ring-random", RING, {}, 60, _random(act_dim=2), 250),
+    ("ring-expert", RING, {}, 120, _expert_policy(RING, 0.3), 300),
 ]
 
 
@@ -215,6 +220,8 @@ def test_batched_env_reproduces_single_envs_exactly(name, env_id, kwargs, limit,
         assert counts["success"] > 0, counts
     if name == "obstacle-straight":
         assert counts["collision"] > 0, counts
+    if name == "ring-random":
+        assert counts["terminated"] > 0 and counts["truncated"] > 0, counts
 
 
 def test_vector_autoreset_is_next_step():
@@ -276,6 +283,58 @@ def test_cartpole_terminates_when_the_pole_falls():
     assert info["state"][2] < 0, "pushing towards +x tips the pole towards -x (theta < 0)"
 
 
+def test_cartring_starts_on_the_centre_line_and_ends_when_the_cart_leaves_the_road():
+    venv = make_vec(RING, 400)
+    _, info = venv.reset(seed=0)
+    s = info["state"]
+    np.testing.assert_allclose(np.hypot(s[:, 0], s[:, 1]), cartring.RING_RADIUS, rtol=0, atol=1e-12)
+    assert (s[:, 2:] == 0).all() and not info["is_success"].any()
+    # start angles uniform on [0, 2 pi): each quarter of the circle holds ~100 of 400 (4 sigma)
+    quarter = np.floor(np.mod(np.arctan2(s[:, 1], s[:, 0]), 2 * np.pi) / (np.pi / 2)).astype(int)
+    assert np.all(np.abs(np.bincount(quarter, minlength=4) - 100) < 4 * np.sqrt(400 * 0.25 * 0.75))
+    # pushing straight outwards leaves the road: reward 1 while on it, 0 at the step that leaves
+    env = gym.make(RING)
+    _, info = env.reset(seed=1)
+    rewards = []
+    for t in range(200):
+        p = info["state"][:2]
+        _, rew, term, trunc, info = env.step((p / np.linalg.norm(p)).astype(np.float32))
+        rewards.append(rew)
+        assert info["is_success"] == cartring.on_road(info["state"]) == (not term)
+        if term or trunc:
+            break
+    assert term and not trunc and rewards[-1] == 0.0 and set(rewards[:-1]) == {1.0}
+    assert cartring.radial_offset(info["state"]) > cartring.ROAD_HALF_WIDTH
+    assert cartring.radial_offset(info["state"]) < cartring.ROAD_HALF_WIDTH + 0.2  # it ended at the edge
+    # the horizon is max_episode_steps, for single and batched envs alike; success = on the road at the end
+    for env in (gym.make(RING, max_episode_steps=37), make_vec(RING, 3, max_episode_steps=37)):
+        _, info = env.reset(seed=2)
+        expert = RingExpert()
+        for t in range(37):
+            _, rew, term, trunc, info = env.step(expert(info["state"]))
+            assert not np.any(term) and np.all(np.asarray(trunc) == (t == 36))
+        assert np.all(info["is_success"])
+    with pytest.raises(ValueError, match="last axis"):
+        cartring.radial_offset(np.zeros(3)[0])
+    np.testing.assert_allclose(cartring.radial_offset([[0.0, 1.5, 9, 9], [1.2, 0.0, 0, 0]]), [0.3, 0.0], atol=1e-12)
+
+
+def test_cartring_reuses_cartnav_physics():
+    """Same cart, same step: a CartRing cart and a CartNav cart from the same position and with the
+    same actions follow the same path (the goal never enters CartNav's physics)."""
+    ring, nav = gym.make(RING).unwrapped, gym.make(NAV).unwrapped
+    ring.reset(seed=0)
+    nav.reset(seed=0)
+    nav._set_sim(np.r_[ring._state, 5.0, 5.0])  # goal far away: never reached
+    acts = np.random.default_rng(0).uniform(-1, 1, (50, 2)).astype(np.float32)
+    for a in acts:
+        s_ring = ring.step(a)[4]["state"]
+        s_nav = nav.step(a)[4]["state"]
+        np.testing.assert_array_equal(s_ring, s_nav[:4])
+    assert issubclass(cartring.CartRingEnv, cartnav._CartNavBase)
+    assert issubclass(cartring.CartRingVectorEnv, cartnav._CartNavVectorBase)
+
+
 def test_obs_noise_is_gaussian_with_the_given_std_and_the_state_is_clean():
     venv = make_vec(CARTPOLE, 100, obs_noise=NOISE)
     obs, info = venv.reset(seed=0)
@@ -334,7 +393,7 @@ def test_render_gives_rgb_frames(env_id):
 def test_cart_plotting_and_animation():
     import matplotlib.pyplot as plt
 
-    from il_course.plotting.cart import animate, plot_cartnav, plot_cartpole
+    from il_course.plotting.cart import animate, plot_cartnav, plot_cartpole, plot_cartring
 
     rng = np.random.default_rng(0)
     axes = plot_cartpole([rng.normal(0, 0.1, (30, 4)), rng.normal(0, 0.1, (20, 4))], success=[True, False])
@@ -343,6 +402,11 @@ def test_cart_plotting_and_animation():
     assert len(ax.patches) == 2  # the walls and the obstacle
     with pytest.raises(ValueError, match=r"\(T\+1, 6\)"):
         plot_cartnav(rng.normal(size=(5, 4)))
+    ax = plot_cartring([rng.normal(0, 1, (30, 4))] * 3, success=[True, False, True], zoom=True)
+    assert len(ax.lines) == 1 + 2 * 3 and len(ax.patches) == 1  # centre line, path + start each; the road
+    assert "success (2)" in [t.get_text() for t in ax.get_legend().get_texts()]
+    with pytest.raises(ValueError, match=r"\(T\+1, 4\)"):
+        plot_cartring(rng.normal(size=(5, 6)))
     plt.close("all")
     html = animate(OBSTACLE, expert_for(OBSTACLE), seed=0, max_steps=6, stride=1)
     assert html.data.count("data:image/png;base64") == 7  # the first frame and 6 steps

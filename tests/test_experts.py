@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 
 import il_course  # noqa: F401  (registers the envs)
-from il_course.envs import ENV_IDS, cartnav, cartpole
+from il_course.envs import ENV_IDS, cartnav, cartpole, cartring
 from il_course.experts import (
     GoalPDExpert,
     LQRExpert,
     NoisyExpert,
+    RingExpert,
     TwoWayObstacleExpert,
     cartpole_lqr_gain,
     discrete_lqr,
@@ -18,7 +19,8 @@ from il_course.experts import (
     with_noise,
 )
 
-CARTPOLE, NAV, OBSTACLE = ENV_IDS
+CARTPOLE, NAV, OBSTACLE = ENV_IDS[:3]
+RING = "il_course/CartRing-v0"
 NOISE = (0.02, 0.05, 0.02, 0.05)
 
 
@@ -57,6 +59,39 @@ def test_pd_expert_reaches_cartnav_goals():
     success, _, length, _ = first_episodes(NAV, expert_for(NAV))
     assert success.mean() >= 0.99, success.mean()
     assert length.max() < 200
+
+
+def test_ring_expert_never_leaves_the_centre_line():
+    """From rest, the expert stays within 1.25 cm of the ring's centre line for 1600 steps (80 s,
+    ~10 laps) in 200 episodes: its demonstrations hold no recovery from an offset."""
+    success, _, length, states = first_episodes(RING, expert_for(RING), max_episode_steps=1600)
+    assert success.all() and (length == 1600).all()
+    offset = cartring.radial_offset(states)  # (T+1, n)
+    assert np.abs(offset).max() <= 0.0126, np.abs(offset).max()
+    speed = np.hypot(states[..., 2], states[..., 3])
+    assert np.all(np.abs(speed[100:] - 1.0) < 0.02), "cruises at 1 m/s once up to speed"
+    angle = np.unwrap(np.arctan2(states[..., 1], states[..., 0]), axis=0)
+    assert np.all(np.diff(angle, axis=0) > 0), "counter-clockwise, never backwards"
+
+
+def test_ring_expert_formula_and_arguments():
+    expert = RingExpert()
+    # on the centre line, at cruise speed, tangential: only the centripetal force and the friction
+    p, v = np.array([1.2, 0.0]), np.array([0.0, 1.0])
+    a = expert(np.r_[p, v])
+    expected = (np.log(2.0) * v - (1.0 / 1.2) * p / 1.2) / cartnav.MAX_FORCE
+    np.testing.assert_allclose(a, expected, rtol=1e-6)
+    assert a.shape == (2,) and a.dtype == np.float32
+    batch = expert(np.array([[0.0, 1.3, -1.0, 0.0], [0.0, -1.1, 1.0, 0.0]]))
+    assert batch.shape == (2, 2) and batch[0, 1] < 0 < batch[1, 1], "pulls back towards the centre line"
+    big = expert(np.array([[1.2, 0.0, 3.0, 3.0]]))
+    assert np.abs(big).max() == 1.0, "shrunk as a vector into [-1, 1]^2"
+    assert isinstance(expert_for(RING), RingExpert) and isinstance(expert_for(gym.make(RING)), RingExpert)
+    assert "speed=1.0" in repr(expert)
+    with pytest.raises(ValueError, match="speed"):
+        RingExpert(speed=-1.0)
+    with pytest.raises(ValueError, match=r"\(N, 4\)"):
+        expert(np.zeros(6))
 
 
 def test_two_way_expert_goes_around_the_obstacle_on_both_sides():

@@ -182,6 +182,56 @@ def test_chain():
         M.chain(3, horizon=1, start=3)
 
 
+def test_tightrope_structure():
+    mdp = M.tightrope(7, n_actions=3)
+    assert (mdp.n_states, mdp.n_actions, mdp.horizon) == (2, 3, 7)
+    np.testing.assert_array_equal(mdp.p0, [1.0, 0.0])
+    np.testing.assert_array_equal(mdp.P[M.ROPE, 0], [1.0, 0.0])  # the expert's action keeps it on the rope
+    np.testing.assert_array_equal(mdp.P[M.ROPE, 1:], [[0.0, 1.0]] * 2)  # every other action falls
+    np.testing.assert_array_equal(mdp.P[M.FALLEN], [[0.0, 1.0]] * 3)  # no recovery: absorbing
+    expert = M.expert_policy(mdp)
+    assert expert.shape == (7, 2, 3) and (expert[..., 0] == 1.0).all(), "the expert takes action 0 everywhere"
+    # the expert never falls; a learner that always slips falls at once and stays fallen
+    s, _ = M.sample_trajectories(mdp, expert, 50, np.random.default_rng(0))
+    assert (s == M.ROPE).all()
+    s, _ = M.sample_trajectories(mdp, np.array([[0.0, 1.0, 0.0]] * 2), 50, np.random.default_rng(0))
+    assert (s[:, 0] == M.ROPE).all() and (s[:, 1:] == M.FALLEN).all()
+    assert M.tightrope(3).grid.shape == (1, 2)
+
+
+def test_tightrope_recovery_puts_the_walker_back_whatever_it_does():
+    mdp = M.tightrope(4, recovery=0.25)
+    np.testing.assert_array_equal(mdp.P[M.FALLEN], [[0.25, 0.75], [0.25, 0.75]])
+    # sampled: the time fallen after a forced fall is geometric with mean 1 / recovery
+    pi = np.array([[0.0, 1.0], [0.5, 0.5]])  # always slip on the rope, anything when fallen
+    s, _ = M.sample_trajectories(dataclasses.replace(mdp, horizon=4000), pi, 20, np.random.default_rng(1))
+    falls = (s[:, 1:] == M.FALLEN) & (s[:, :-1] == M.ROPE)
+    fallen_steps = (s[:, 1:] == M.FALLEN).sum()
+    mean = fallen_steps / falls.sum()  # ~ 40 000 fallen steps: 4 standard errors of ~1.2 %
+    assert abs(mean - 4.0) < 4 * 4.0 * np.sqrt(0.75) / np.sqrt(falls.sum()), mean
+
+
+@pytest.mark.parametrize("kwargs, pattern", [(dict(recovery=1.5), "recovery"), (dict(recovery=-0.1), "recovery"),
+                                             (dict(n_actions=1), "n_actions"), (dict(recovery="a"), "recovery")])
+def test_tightrope_bad_arguments(kwargs, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        M.tightrope(3, **kwargs)
+
+
+def test_imitation_cost_is_one_for_every_action_but_the_experts():
+    grid = M.gridworld_from_map(["S..", "..G"], horizon=4)
+    expert = M.expert_policy(grid)
+    cost = M.imitation_cost(expert)
+    assert cost.shape == expert.shape and cost.dtype == np.float64
+    np.testing.assert_array_equal(cost.sum(-1), grid.n_actions - 1)
+    np.testing.assert_array_equal(cost[expert == 1.0], 0.0)
+    np.testing.assert_array_equal(M.imitation_cost(np.eye(3)), 1.0 - np.eye(3))
+    with pytest.raises(ValueError, match="deterministic"):
+        M.imitation_cost(np.full((2, 2), 0.5))
+    with pytest.raises(ValueError, match="shape"):
+        M.imitation_cost(np.ones(3))
+
+
 def test_random_mdp_and_policy():
     rng = np.random.default_rng(0)
     mdp = M.random_mdp(5, 3, horizon=4, rng=rng, zero_fraction=0.5)

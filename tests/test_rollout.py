@@ -8,7 +8,7 @@ from gymnasium import spaces
 
 import il_course  # noqa: F401  (registers the course's envs)
 from il_course.data import Trajectory, flatten
-from il_course.rollout import evaluate, rollout, summarize, wilson_interval
+from il_course.rollout import evaluate, rollout, success_at_horizons, summarize, wilson_interval
 
 
 class PointEnv(gymnasium.Env):
@@ -293,3 +293,32 @@ def test_two_instances_of_a_stateful_expert_make_the_same_choices():
     for t in rollout(env_id, noisy, 4, seed=3, expert=expert_for(env_id)):  # a separate clean copy
         residual = t.act - t.label
         assert 0.1 < residual.std() < 0.3  # the executed actions carry the noise, labels do not
+
+
+def test_success_at_horizons_equals_separate_evaluations():
+    """One rollout to the longest horizon gives the success rate of each shorter one: the same as
+    evaluating with max_steps=h, seed for seed (CartRing, and CartPole with a weak policy)."""
+    from il_course.experts import expert_for
+
+    ring = "il_course/CartRing-v0"
+    ring_expert = expert_for(ring)
+
+    def wobbly(obs):  # the ring expert, perturbed: leaves the road sooner or later
+        return (ring_expert(obs.astype(np.float64)) + np.sin(25 * obs[:, :2])).astype(np.float32)
+
+    def push(obs):  # a constant push: the pole falls, sooner or later
+        return np.full((len(obs), 1), 0.05, np.float32)
+
+    for env_id, policy, horizons in ((ring, wobbly, [10, 40, 80, 160]), ("il_course/CartPole-v0", push, [5, 20, 60])):
+        trajs = rollout(env_id, policy, 30, seed=3, max_steps=max(horizons))
+        got = success_at_horizons(trajs, horizons)
+        want = [evaluate(env_id, policy, 30, seed=3, max_steps=h).success_rate for h in horizons]
+        np.testing.assert_array_equal(got, want)
+        assert got[0] > got[-1], "the scenario should fail more often at longer horizons"
+        assert got.dtype == np.float64 and got.shape == (len(horizons),)
+    with pytest.raises(ValueError, match="max_steps=50"):
+        success_at_horizons(rollout(ring, expert_for(ring), 2, seed=0, max_steps=10), [5, 50])
+    with pytest.raises(ValueError, match="horizon"):
+        success_at_horizons(trajs, [0, 5])
+    with pytest.raises(ValueError, match="Trajectory"):
+        success_at_horizons([], [5])

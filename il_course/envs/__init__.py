@@ -5,6 +5,7 @@
 | ``il_course/CartPole-v0``     | :class:`CartPoleEnv`            | :class:`CartPoleVectorEnv`       | 500 (10 s)        |
 | ``il_course/CartNav-v0``      | :class:`CartNavEnv`             | :class:`CartNavVectorEnv`        | 200 (10 s)        |
 | ``il_course/CartNavObstacle-v0`` | :class:`CartNavObstacleEnv`  | :class:`CartNavObstacleVectorEnv` | 200 (10 s)       |
+| ``il_course/CartRing-v0``     | :class:`CartRingEnv`            | :class:`CartRingVectorEnv`       | 400 (20 s); the horizon is a task parameter |
 
 ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` simulates all N
 envs in one pymunk Space and, seeded alike, reproduces N single envs exactly. Every reset and
@@ -15,6 +16,7 @@ import gymnasium
 
 from il_course.envs.cartnav import CartNavEnv, CartNavObstacleEnv, CartNavObstacleVectorEnv, CartNavVectorEnv
 from il_course.envs.cartpole import CartPoleEnv, CartPoleVectorEnv
+from il_course.envs.cartring import CartRingEnv, CartRingVectorEnv
 
 __all__ = [
     "ENV_IDS",
@@ -24,6 +26,8 @@ __all__ = [
     "CartNavVectorEnv",
     "CartPoleEnv",
     "CartPoleVectorEnv",
+    "CartRingEnv",
+    "CartRingVectorEnv",
     "register_envs",
 ]
 
@@ -31,6 +35,7 @@ _SPECS = {
     "il_course/CartPole-v0": ("cartpole:CartPoleEnv", "cartpole:CartPoleVectorEnv", 500),
     "il_course/CartNav-v0": ("cartnav:CartNavEnv", "cartnav:CartNavVectorEnv", 200),
     "il_course/CartNavObstacle-v0": ("cartnav:CartNavObstacleEnv", "cartnav:CartNavObstacleVectorEnv", 200),
+    "il_course/CartRing-v0": ("cartring:CartRingEnv", "cartring:CartRingVectorEnv", 400),
 }
 ENV_IDS = tuple(_SPECS)
 

@@ -264,11 +264,12 @@ class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
     _SIM_ATTRS = ("_space", "_cart")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20}
     _obstacle = False
+    _spaces = staticmethod(_spaces)  # (observation space, action space); other tasks override it
 
     def __init__(self, render_mode: str | None = None):
         _common.check_render_mode(render_mode)
         self.render_mode = render_mode
-        self.observation_space, self.action_space = _spaces()
+        self.observation_space, self.action_space = self._spaces()
         self._state: np.ndarray | None = None
         self._space = None
 
@@ -287,11 +288,18 @@ class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"{type(self).__name__} takes no reset options, got {sorted(options)}")
-        state = _initial_state(self.np_random, self._obstacle)
+        state = self._draw_state(self.np_random)
         self._set_sim(state)
         return state.astype(np.float32), self._info(False, False)
 
-    def step(self, action):
+    def _draw_state(self, rng: np.random.Generator) -> np.ndarray:
+        """The state of a new episode (a hook: other tasks on this cart override it)."""
+        return _initial_state(rng, self._obstacle)
+
+    def _push(self, action) -> np.ndarray:
+        """Check ``action`` (2,), push the cart with it for one env step, and return the new state:
+        position and velocity from pymunk, the rest of the old state (the goal) carried over.
+        Shared by every task on this cart (CartNav, CartNavObstacle, CartRing)."""
         if self._space is None:
             raise RuntimeError("call reset() before step()")
         act = np.asarray(action, dtype=np.float32)
@@ -306,11 +314,15 @@ class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         for _ in range(SUBSTEPS):
             cart.force = (fx, fy)  # pymunk zeroes forces after every step
             space.step(_H)
-        old = self._state
         p, v = cart.position, cart.velocity
-        state = np.array((p.x, p.y, v.x, v.y, old[4], old[5]))
+        return np.array((p.x, p.y, v.x, v.y, *self._state[4:]))
+
+    def step(self, action):
+        old = self._state
+        state = self._push(action)
         self._state = state
-        success, collision = _step_outcome(old[0], old[1], p.x, p.y, v.x, v.y, old[4], old[5], self._obstacle)
+        x, y, vx, vy = state[0:4].tolist()
+        success, collision = _step_outcome(old[0], old[1], x, y, vx, vy, old[4], old[5], self._obstacle)
         success, collision = bool(success), bool(collision)
         reward = 1.0 if success else -1.0 if collision else 0.0
         return state.astype(np.float32), reward, success or collision, False, self._info(success, collision)
@@ -341,13 +353,15 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
     _SIM_ATTRS = ("_space", "_carts", "_shapes", "_force", "_force_buf", "_read_buf")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
     _obstacle = False
+    _spaces = staticmethod(_spaces)
+    _draw_state = _CartNavBase._draw_state
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode: str | None = None):
         _common.check_render_mode(render_mode)
         self.num_envs = _common.check_num_envs(num_envs)
         self.max_episode_steps = _common.check_max_episode_steps(max_episode_steps)
         self.render_mode = render_mode
-        self.single_observation_space, self.single_action_space = _spaces()
+        self.single_observation_space, self.single_action_space = self._spaces()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
@@ -380,7 +394,7 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         (pymunk keeps that ``v_bias`` on a body until its next step). Call ``_find_rows`` after.
         """
         self._space.remove(self._shapes[i], self._carts[i])
-        state = _initial_state(self._rngs[i], self._obstacle)
+        state = self._draw_state(self._rngs[i])
         cart = pymunk.Body(CART_MASS, math.inf)
         _place(cart, state)
         self._space.add(cart)
@@ -399,14 +413,17 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         if options:
             raise ValueError(f"{type(self).__name__} takes no reset options, got {sorted(options)}")
         _common.reseed(self._rngs, _common.parse_seeds(seed, self.num_envs))
-        states = np.stack([_initial_state(rng, self._obstacle) for rng in self._rngs])
+        states = np.stack([self._draw_state(rng) for rng in self._rngs])
         self._set_sim(states)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._prev_done = np.zeros(self.num_envs, dtype=np.bool_)
         false = np.zeros(self.num_envs, dtype=np.bool_)
         return states.astype(np.float32), self._infos(false, false.copy())
 
-    def step(self, actions):
+    def _push(self, actions) -> np.ndarray:
+        """Check ``actions`` (N, 2), push every cart for one env step, and return the new states
+        (N, state_dim): positions and velocities read back from pymunk, the rest of the old states
+        (the goals) carried over. Shared by every task on this cart."""
         act = _common.vector_actions(self, actions, 2)
         self._force[self._cart_rows] = np.clip(act, -1.0, 1.0).astype(np.float64) * MAX_FORCE
         space, fbuf = self._space, self._force_buf
@@ -421,15 +438,13 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         state = np.empty_like(old)
         state[:, 0:2] = rec[:, self._col_p : self._col_p + 2]
         state[:, 2:4] = rec[:, self._col_v : self._col_v + 2]
-        state[:, 4:6] = old[:, 4:6]
-        self._state = state
-        success, collision = _step_outcome(
-            old[:, 0], old[:, 1], state[:, 0], state[:, 1], state[:, 2], state[:, 3], old[:, 4], old[:, 5], self._obstacle
-        )
-        if collision is None:
-            collision = np.zeros(self.num_envs, dtype=np.bool_)
-        terminated = success | collision
-        reward = success.astype(np.float64) - collision
+        state[:, 4:] = old[:, 4:]
+        return state
+
+    def _end_step(self, terminated: np.ndarray, reward: np.ndarray, flags) -> np.ndarray:
+        """Count the step, and autoreset the envs whose episode ended at the previous step: their
+        ``terminated``, ``reward`` and the arrays in ``flags`` are zeroed in place (they start a new
+        episode). Returns ``truncated`` (N,) bool."""
         self._steps += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=np.bool_)
@@ -442,10 +457,24 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
                 self._reset_one(i)
             self._find_rows()
             self._steps[rows] = 0
-            for a in (success, collision, terminated, truncated):
+            for a in (terminated, truncated, *flags):
                 a[rows] = False
             reward[rows] = 0.0
         self._prev_done = terminated | truncated
+        return truncated
+
+    def step(self, actions):
+        old = self._state
+        state = self._push(actions)
+        self._state = state
+        success, collision = _step_outcome(
+            old[:, 0], old[:, 1], state[:, 0], state[:, 1], state[:, 2], state[:, 3], old[:, 4], old[:, 5], self._obstacle
+        )
+        if collision is None:
+            collision = np.zeros(self.num_envs, dtype=np.bool_)
+        terminated = success | collision
+        reward = success.astype(np.float64) - collision
+        truncated = self._end_step(terminated, reward, (success, collision))
         return state.astype(np.float32), reward, terminated, truncated, self._infos(success, collision)
 
     def render(self):

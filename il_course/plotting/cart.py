@@ -5,8 +5,9 @@
 | :func:`plot_cartpole`   | cart position x and pole angle theta against time, with the termination bounds |
 | :func:`plot_cartnav`    | the arena (walls, obstacle, goals) and xy paths coloured by outcome |
 | :func:`animate`         | an episode (or a list of rgb frames) as an inline HTML animation   |
+| :func:`plot_cartring`   | the ring road of CartRing-v0 and xy paths coloured by outcome      |
 
-Trajectories are true-state arrays: ``(T+1, 4)`` for CartPole, ``(T+1, 6)`` for CartNav (the
+Trajectories are true-state arrays: ``(T+1, 4)`` for CartPole and CartRing, ``(T+1, 6)`` for CartNav (the
 ``info["state"]`` rows of one episode), a list of them, or objects with a ``state`` attribute
 such as :class:`il_course.data.Trajectory` (whose ``success`` and ``collision`` then colour the
 paths unless given explicitly).
@@ -23,8 +24,9 @@ from matplotlib.patches import Circle, Rectangle
 
 from il_course.envs import cartnav as _nav
 from il_course.envs import cartpole as _cp
+from il_course.envs import cartring as _ring
 
-__all__ = ["OUTCOME_COLORS", "animate", "plot_cartnav", "plot_cartpole"]
+__all__ = ["OUTCOME_COLORS", "animate", "plot_cartnav", "plot_cartpole", "plot_cartring"]
 
 OUTCOME_COLORS = {"success": "tab:green", "collision": "tab:red", "failure": "tab:orange", None: "tab:blue"}
 
@@ -248,3 +250,45 @@ def _fps_of(env_id: str) -> float:
     entry = gym.spec(env_id).entry_point
     cls = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
     return float(getattr(cls, "metadata", {}).get("render_fps", 20))
+
+
+def plot_cartring(trajs, *, success=None, ax=None, alpha: float = 0.7, zoom: bool = False):
+    """Top-down view of the CartRing-v0 road with each trajectory's xy path and start (o).
+
+    Args:
+        trajs: (T+1, 4) true states (x, y, vx, vy), a list of them, or trajectories with a
+            ``state`` attribute (:class:`il_course.data.Trajectory`, whose ``success`` then
+            colours the paths: green if the cart stayed on the road, orange if it left it).
+        success: optional bool per trajectory, overriding the trajectories' own flags.
+        ax: matplotlib axes to draw in; a new one if None.
+        zoom: show only the road (|x|, |y| <= 1.5 m) instead of the whole arena.
+
+    Returns:
+        The axes.
+    """
+    trajs = _as_list(trajs)
+    states = _state_list(trajs, 4)
+    success = _flag_of(trajs, "success") if success is None else success
+    outcomes = _outcomes(len(states), success, None)
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.5, 4.5), constrained_layout=True)
+    R, w = _ring.RING_RADIUS, _ring.ROAD_HALF_WIDTH
+    angle = np.linspace(0.0, 2 * np.pi, 361)
+    ax.fill(np.r_[(R + w) * np.cos(angle), (R - w) * np.cos(angle[::-1])],
+            np.r_[(R + w) * np.sin(angle), (R - w) * np.sin(angle[::-1])], color="0.88", lw=0, label="_road")
+    ax.plot(R * np.cos(angle), R * np.sin(angle), color="0.55", ls="--", lw=0.8)
+    if not zoom:
+        a = _nav.ARENA_HALF
+        ax.add_patch(Rectangle((-a, -a), 2 * a, 2 * a, fill=False, lw=3, ec="0.3"))
+    for s, o in zip(states, outcomes):
+        color = OUTCOME_COLORS[o]
+        ax.plot(s[:, 0], s[:, 1], color=color, alpha=alpha, lw=1)
+        ax.plot(s[0, 0], s[0, 1], "o", color=color, ms=3, alpha=alpha)
+    lim = R + w + 0.15 if zoom else _nav.ARENA_HALF + 0.1
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    _legend(ax, outcomes)
+    return ax

@@ -418,3 +418,21 @@ def test_grid_plots_return_axes():
     with pytest.raises(ValueError, match="values must have shape"):
         G.plot_grid(mdp, vi.V)
     plt.close("all")
+
+
+def test_draw_tightrope():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from il_course.plotting import draw_tightrope
+
+    ax = draw_tightrope(title="absorbing")
+    texts = [t.get_text() for t in ax.texts]
+    assert "fallen" in texts and "1" in texts and ax.get_title() == "absorbing"
+    assert len(ax.patches) == 2 + 3  # two states, three arrows (slip, two self-loops)
+    ax = draw_tightrope(recovery="r", off_error="1/2")
+    assert len(ax.patches) == 2 + 4 and "$r$" in [t.get_text() for t in ax.texts]
+    assert "error 1/2" in [t.get_text() for t in ax.texts]
+    plt.close("all")

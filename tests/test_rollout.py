@@ -322,3 +322,34 @@ def test_success_at_horizons_equals_separate_evaluations():
         success_at_horizons(trajs, [0, 5])
     with pytest.raises(ValueError, match="Trajectory"):
         success_at_horizons([], [5])
+
+
+def test_cartring_data_for_bc_dagger_and_dart():
+    """What units 03-05 collect on the ring road: expert demos (labels = executed actions), a
+    learner's episodes labelled by the expert at the learner's states (DAgger, with a beta
+    mixture), noisy demos with clean labels (DART); expert labels counted as the steps collected."""
+    from il_course.experts import RingExpert, expert_for, with_noise
+
+    ring = "il_course/CartRing-v0"
+    expert = expert_for(ring)
+    demos = rollout(ring, expert, 3, seed=0, expert=expert, max_steps=120)
+    obs, act = flatten(demos)
+    assert obs.shape == (360, 4) and act.shape == (360, 2)  # 3 demos x 120 steps = 360 labels
+    assert all(t.success and t.truncated and not t.terminated for t in demos)
+    np.testing.assert_array_equal(act, flatten(demos, target="act")[1])
+
+    def drifting(o):  # a learner that pushes outwards: it leaves the road within a few dozen steps
+        return (0.5 * o[:, :2] / np.linalg.norm(o[:, :2], axis=1, keepdims=True)).astype(np.float32)
+
+    learner_trajs = rollout(ring, drifting, 4, seed=10, expert=RingExpert(), max_steps=400)
+    for t in learner_trajs:
+        assert t.terminated and not t.success and len(t) < 400  # left the road: the episode ended there
+        np.testing.assert_array_equal(t.label, expert(t.state[:-1]))  # expert labels at the learner's states
+        assert np.abs(t.act - t.label).max() > 0.1
+    assert sum(len(t) for t in learner_trajs) == len(flatten(learner_trajs)[0])  # labels = steps collected
+    mixed = rollout(ring, drifting, 4, seed=10, expert=RingExpert(), max_steps=400, beta=1.0)
+    assert all(t.success for t in mixed)  # beta = 1: the expert drives
+    noisy = rollout(ring, with_noise(expert, 0.2, np.random.default_rng(0)), 3, seed=0, expert=expert, max_steps=120)
+    for t in noisy:
+        np.testing.assert_array_equal(t.label, expert(t.state[:-1]))  # clean labels
+        assert 0.1 < (t.act - t.label).std() < 0.3  # noisy executed actions

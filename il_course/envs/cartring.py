@@ -17,6 +17,22 @@ max_steps=h)``. Success at horizon h means the cart stayed on the road for all h
 Because leaving the road ends the episode and nothing else does before the time limit, one
 rollout at the longest horizon H gives the outcome at every h <= H
 (:func:`il_course.rollout.success_at_horizons`).
+
+Recipes (``RING = "il_course/CartRing-v0"``, ``expert = expert_for(RING)``; all tested in
+``tests/test_rollout.py``):
+
+- demonstrations: ``rollout(RING, expert, n_demos, seed, expert=expert, max_steps=400)``; the
+  expert never leaves the road, so that is exactly ``n_demos * 400`` expert labels;
+- a learner's own states labelled by the expert (DAgger, with a beta mixture):
+  ``rollout(RING, policy, n, seed, expert=expert, max_steps=h, beta=beta)``. An episode that leaves
+  the road ends there: count the labels as ``sum(len(t) for t in trajs)`` when methods are compared
+  at equal numbers of expert labels;
+- noisy demonstrations with clean labels (DART):
+  ``rollout(RING, with_noise(expert, sigma, rng), n, seed, expert=expert, max_steps=400)``;
+- success at several horizons from one evaluation:
+  ``success_at_horizons(rollout(RING, policy, 200, seed, max_steps=max(H)), H)``;
+- :func:`radial_offset` is the lateral coordinate across the road (ALVINN's lane offset), for
+  state-coverage pictures and distances between state distributions.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """A picture of :func:`il_course.mdp.tightrope`: the two states and the learner's transitions.
 
-| function              | draws                                                                 |
-|-----------------------|-----------------------------------------------------------------------|
-| :func:`draw_tightrope` | "on the rope" and "fallen" as two nodes, arrows labelled with the probabilities a learner that slips with probability eps moves with |
+| function               | draws                                                                    |
+|------------------------|--------------------------------------------------------------------------|
+| :func:`draw_tightrope` | "on the rope" and "fallen" as two nodes, with the transition probabilities of a learner that slips with probability eps |
 """
 
 from __future__ import annotations

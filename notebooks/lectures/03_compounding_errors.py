@@ -28,7 +28,7 @@ import torch
 
 import il_course  # registers the environments
 from il_course import mdp as M
-from il_course.envs.cartring import RING_RADIUS, ROAD_HALF_WIDTH, radial_offset
+from il_course.envs.cartring import ROAD_HALF_WIDTH, radial_offset
 from il_course.experts import expert_for
 from il_course.plotting import draw_tightrope, plot_cartring
 from il_course.rollout import evaluate, flatten, rollout, success_at_horizons
@@ -222,7 +222,8 @@ rope, net = M.tightrope(T_MAX), M.tightrope(T_MAX, recovery=RECOVERY)
 assert (marginals(rope, EXPERT, 50)[:, M.ROPE] == 1.0).all()  # the expert never falls
 
 cost_of = {}  # (mdp name, eps) -> J(T) for each T in HORIZONS
-for name, mdp, off_error in (("tightrope", rope, 1.0), ("net", net, 1.0), ("tightrope, uniform off the rope", rope, 0.5)):
+LEARNERS = (("tightrope", rope, 1.0), ("net", net, 1.0), ("tightrope, uniform off the rope", rope, 0.5))
+for name, mdp, off_error in LEARNERS:
     for eps in EPS:
         cost_of[name, eps] = np.cumsum(step_costs(mdp, slipping_learner(eps, off_error), COST, T_MAX))[HORIZONS - 1]
 
@@ -255,8 +256,8 @@ for eps in EPS:
         ax.plot(HORIZONS, J, ls, color=colors[eps], label=f"{name}, $\\varepsilon$ = {eps:g}")
     late_quadratic = quadratic & (HORIZONS >= 100)  # its linear part, eps T, fades only for T >> 4
     if late_quadratic.sum() >= 5:
-        slopes["tightrope, uniform off the rope", eps] = slope(HORIZONS, cost_of["tightrope, uniform off the rope", eps],
-                                                               late_quadratic)
+        key = ("tightrope, uniform off the rope", eps)
+        slopes[key] = slope(HORIZONS, cost_of[key], late_quadratic)
     ax.plot(HORIZONS, eps * HORIZONS * (HORIZONS + 1) / 2, ":", color=colors[eps], lw=1)
 ax.plot(HORIZONS, HORIZONS, ":", color="k", lw=1, label="cap: $J \\leq T$")
 ax.plot([], [], ":", color="0.4", lw=1, label="bound $\\varepsilon T(T+1)/2$ (colour of its $\\varepsilon$)")
@@ -512,9 +513,11 @@ for seed in SEEDS:
 
 print(f"{'seed':>4} {'labels':>6} {'held-out MSE':>12}   success at h = " + " ".join(f"{h:>5}" for h in H))
 for seed, r in zip(SEEDS, runs):
-    print(f"{seed:4d} {r['labels']:6d} {r['held_out']:12.5f}   {'':15}" + " ".join(f"{100 * s:5.1f}" for s in r["success"]))
+    rates = " ".join(f"{100 * s:5.1f}" for s in r["success"])
+    print(f"{seed:4d} {r['labels']:6d} {r['held_out']:12.5f}   {'':15}" + rates)
 success = np.array([r["success"] for r in runs])  # (seeds, horizons)
-print(f"mean {'':>6} {np.mean([r['held_out'] for r in runs]):12.5f}   {'':15}" + " ".join(f"{100 * s:5.1f}" for s in success.mean(0)))
+rates = " ".join(f"{100 * s:5.1f}" for s in success.mean(0))
+print(f"mean {'':>6} {np.mean([r['held_out'] for r in runs]):12.5f}   {'':15}" + rates)
 print(f"expert action: mean square {act_scale:.3f} per component")
 # one rollout to h = 1600 gives the success at h = 400 that a separate evaluation to 400 steps gives
 separate = evaluate(RING, runs[0]["policy"], N_EVAL, seed=EVAL_SEED, max_steps=800).success_rate
@@ -537,7 +540,8 @@ ax_s.legend(fontsize="small")
 for j in range(10):  # the first 10 held-out episodes of seed 0, and the expert's
     ax_p.plot(radial_offset(runs[0]["trajs"][j].state), color="#D55E00", lw=1, alpha=0.7,
               label="BC (seed 0), 10 episodes" if j == 0 else None)
-    ax_p.plot(radial_offset(expert_trajs[j].state), color="#009E73", lw=1, label="expert, 10 episodes" if j == 0 else None)
+    ax_p.plot(radial_offset(expert_trajs[j].state), color="#009E73", lw=1,
+              label="expert, 10 episodes" if j == 0 else None)
 for edge in (-ROAD_HALF_WIDTH, ROAD_HALF_WIDTH):
     ax_p.axhline(edge, color="k", ls="--", lw=0.8)
 ax_p.axhspan(-band, band, color="#009E73", alpha=0.15, lw=0, label="the expert's band")
@@ -563,7 +567,8 @@ mean_success = success.mean(axis=0)
 assert mean_success[0] >= 0.95 and mean_success[-1] <= 0.2
 assert np.all(np.diff(mean_success[1:]) < 0) and mean_success[1] > mean_success[-1]
 assert np.all(success[:, -1] <= 0.5), "every seed fails at the longest horizon"
-print(f"held-out MSE {held.min():.5f} to {held.max():.5f} ({100 * held.max() / act_scale:.2f}% of the action's mean square); "
+print(f"held-out MSE {held.min():.5f} to {held.max():.5f} "
+      f"({100 * held.max() / act_scale:.2f}% of the action's mean square); "
       f"success at h = {H[0]}: {100 * mean_success[0]:.1f}%, at h = {H[-1]}: {100 * mean_success[-1]:.1f}% "
       f"(seeds {100 * success[:, -1].min():.1f} to {100 * success[:, -1].max():.1f}%)")
 
@@ -598,7 +603,8 @@ axes[1].axhline(ROAD_HALF_WIDTH, color="k", ls=":", lw=1, label="half the road's
 for ax in axes[:2]:
     ax.legend(fontsize="small", loc="lower right")
 steps = np.arange(H[-1])
-for key, color, label in (("err_own", "#D55E00", "on its own states"), ("err_expert", "#009E73", "on the expert's states")):
+for key, color, label in (("err_own", "#D55E00", "on its own states"),
+                          ("err_expert", "#009E73", "on the expert's states")):
     axes[2].plot(steps[5:], mean_over_runs(stack[key])[5:], color=color, label=label)
 axes[2].set(yscale="log", xlabel="step t", ylabel="squared error of the action",
             title="BC's error against the expert's label\n(mean over the cars still on the road)")

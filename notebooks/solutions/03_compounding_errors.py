@@ -477,7 +477,8 @@ for _seed, (_S, _A, _T) in [(601, (3, 3, 2)), (602, (3, 2, 3)), (603, (3, 3, 2))
     _l = worst_case_learner(_mdp, _ex, _eps)
     _c = M.imitation_cost(_ex)
     assert_probability_vectors(_l, name=f"hidden: rows (seed {_seed})")
-    assert_close(_l[_sup] * _ex[_sup], (1 - _eps) * _ex[_sup], name=f"hidden: 1 - eps on the expert's states (seed {_seed})")
+    assert_close(_l[_sup] * _ex[_sup], (1 - _eps) * _ex[_sup],
+                 name=f"hidden: 1 - eps on the expert's states (seed {_seed})")
     assert_close(brute_force_cost(_mdp, _l, _c), brute_force_worst_cost(_mdp, _ex, _eps), rtol=1e-10,
                  name=f"hidden: J of worst_case_learner vs the brute-force maximum (seed {_seed})")
 ### END HIDDEN TESTS

@@ -126,12 +126,14 @@ plt.show()
 # **Tight, as $\min(T, \varepsilon T^2)$.** The tightrope with the worst-case learner (wrong at
 # every step once fallen) meets this: below we compute its cost exactly and find it within a
 # factor 2 of $\min(T, \varepsilon T(T+1)/2)$ for every $\varepsilon$ and $T$ we try, and equal
-# to $\varepsilon T(T+1)/2$ to first order as $\varepsilon T \to 0$. No better bound holds for all
-# MDPs. **$\varepsilon T$ needs recoverability**: with the net, mistakes stop compounding and the
-# cost grows linearly in $T$. Ross, Gordon and Bagnell (2011) make this a condition: if every
-# mistake costs at most $u$ extra in the long run, a learner with error $\varepsilon$ *on its own
-# distribution* has $J \le J(\pi^*) + u T \varepsilon$; getting that error down on the learner's
-# own distribution is what DAgger does (unit 04).
+# to $\varepsilon T(T+1)/2$ to first order as $\varepsilon T \to 0$. So no bound of a lower order in
+# $T$ (such as $\varepsilon T$) holds for all MDPs. **$\varepsilon T$ needs recoverability**: with
+# the net, mistakes stop compounding and the cost grows linearly in $T$. Ross, Gordon and Bagnell
+# (2011, Theorem 2.2) make this a condition: if taking any action and following the expert
+# afterwards costs at most $u$ more than following the expert throughout (in every state and step
+# the learner reaches), a learner with error $\varepsilon$ *on its own state distribution* has
+# $J(\pi_\theta) \le J(\pi^*) + u T \varepsilon$. Getting that error down on the learner's own
+# distribution is what DAgger does (unit 04).
 #
 # **Where the decks say more than they prove.**
 #
@@ -580,8 +582,8 @@ print(f"held-out MSE {held.min():.5f} to {held.max():.5f} "
 # over time, each averaged over the 5 seeds (with the range as a band):
 #
 # 1. the **fraction of the learner's cars outside the expert's band** (counting those that left
-#    the road). The expert's cars never go there, so this fraction is a lower bound on the total
-#    variation distance between $p_t(\cdot \mid \pi_\theta)$ and $p_t(\cdot \mid \pi^*)$: the
+#    the road). The expert's cars never go there (over its 200 episodes), so this fraction is a
+#    lower bound on the total variation distance between $p_t(\cdot \mid \pi_\theta)$ and $p_t(\cdot \mid \pi^*)$: the
 #    continuous counterpart of "fallen off the rope";
 # 2. the **Wasserstein-1 distance** between the learner's and the expert's radial offsets at
 #    step $t$ (metres): how far, on average, the learner's cars are from where the expert's are,
@@ -620,7 +622,7 @@ print(f"fraction of BC's cars outside the expert's band: t = 50: {out_mean[50]:.
       f"t = 400: {out_mean[400]:.2f}, t = 1600: {out_mean[1600]:.2f}")
 assert np.all(np.diff(w1_mean) > 0) and w1_mean[-1] > 3 * w1_mean[0]
 assert np.all(stack["w1"][:, 1600] > 2 * stack["w1"][:, 100]), "the distance grows for every seed"
-assert out_mean[100] >= 0.3 and mean_success[0] >= 0.95  # off the expert's distribution, still on the road
+assert out_mean[100] >= 0.5 and mean_success[1] >= 0.95  # off the expert's distribution, still on the road
 late = slice(600, 1000)
 own, on_expert = np.nanmean(stack["err_own"][:, late]), np.nanmean(stack["err_expert"][:, late])
 print(f"steps 600-1000: BC's mean squared error on its own states {own:.4f}, on the expert's states "
@@ -629,8 +631,8 @@ assert own > 100 * on_expert
 
 # %% [markdown]
 # Within the first hundred steps most of BC's cars are already outside the band the expert ever
-# occupies, long before any of them leaves the road: the learner has left the expert's state
-# distribution (the first panel bounds the total variation distance from below). From there on
+# occupies, while (nearly) all of them stay on the road for another hundred steps: the learner has
+# left the expert's state distribution (the first panel bounds the total variation distance from below). From there on
 # it extrapolates. Its offsets spread (the W1 distance grows with $t$ for every seed), its error
 # on its own states grows to more than a hundred times its error on the expert's states at the
 # same steps, and the cars drift off the road, more of them the longer the horizon. Nothing about the
@@ -660,7 +662,9 @@ assert own > 100 * on_expert
 # - Recoverable dynamics (the net) make the same learner's cost grow like $\varepsilon T$;
 #   a learner that errs equally everywhere makes exactly $\varepsilon T$ mistakes. Compounding
 #   needs larger errors off the expert's distribution and dynamics that keep the learner there.
-# - On the ring road, BC with a tiny held-out error leaves the expert's state distribution within
-#   a hundred steps and fails more often the longer it drives: covariate shift, with labels that
-#   are a fixed function of what the learner sees. Units 04 (DAgger: label the learner's own
-#   states) and 05 (DART: noise in the demonstrations) fix it.
+# - On the ring road, most of the cars of a BC policy with a tiny held-out error leave the expert's
+#   state distribution within a hundred steps, and they fail more often the longer they drive:
+#   covariate shift, with labels that
+#   are a fixed function of what the learner sees. The next units study the two remedies on this
+#   task: labelling the learner's own states (DAgger, unit 04) and injecting noise into the
+#   demonstrations (DART, unit 05).

@@ -13,6 +13,9 @@ with ``.detach().cpu().numpy()`` (torch itself is never imported here).
 
 from __future__ import annotations
 
+import contextlib as _contextlib
+import warnings as _warnings
+
 import numpy as _np
 
 # Bound now: later reassignments of attributes of the numpy module do not reach these names.
@@ -38,6 +41,8 @@ _dtype = _np.dtype
 _sum = _np.add.reduce
 _moveaxis = _np.moveaxis
 _INF = float("inf")
+_catch_warnings = _warnings.catch_warnings
+_simplefilter = _warnings.simplefilter
 
 __all__ = [
     "assert_close",
@@ -47,6 +52,9 @@ __all__ = [
     "assert_probability_vectors",
     "assert_scalar",
     "to_numpy",
+    "quietly",
+    "silenced",
+    "assert_no_warnings",
 ]
 
 _KINDS = {  # dtype kinds by a readable name
@@ -224,3 +232,48 @@ def assert_probability_vectors(p, *, axis: int = -1, atol: float = 1e-8, name: s
         raise AssertionError(f"{_label(name)}{n_off} of {sums.size} {what}s along axis {axis} do not sum to 1 "
                              f"(atol={atol:g}); {what} {row} sums to {float(sums[row]):.10g}: "
                              f"{_array(moved[row]).round(4).tolist()}. Normalise over the right axis.")
+
+
+# ------------------------------------------------------------------------------ warnings
+#
+# nbgrader gives a test cell 0 points when anything reaches stderr, a warning included. A correct
+# answer must never lose points to a harmless warning, so test cells call the student's code through
+# `quietly` (or inside `silenced()`); where "no warnings" is part of a function's specification,
+# the visible and the hidden tests both use `assert_no_warnings`, which fails with the warning's own
+# text.
+
+
+@_contextlib.contextmanager
+def silenced():
+    """A block in which warnings (numpy's floating-point ones included) are dropped, not printed."""
+    with _catch_warnings():
+        _simplefilter("ignore")
+        with _errstate(all="ignore"):
+            yield
+
+
+def quietly(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with every warning silenced (see `silenced`); returns its result."""
+    with silenced():
+        return fn(*args, **kwargs)
+
+
+def assert_no_warnings(fn, *args, name: str | None = None, **kwargs):
+    """Call ``fn(*args, **kwargs)`` and return its result; fail if it emits any warning.
+
+    The message quotes the first warning as Python prints it, e.g.
+    ``trajectory_log_likelihood: warned "RuntimeWarning: divide by zero encountered in log"``.
+    Numpy's floating-point checks are set to "warn" inside the call, so an answer that silences
+    them itself (``np.errstate``) passes and one that relies on a global ``np.seterr`` does not.
+    """
+    with _catch_warnings(record=True) as caught:
+        _simplefilter("always")
+        with _errstate(all="warn"):
+            result = fn(*args, **kwargs)
+    if caught:
+        first = caught[0]
+        more = f" (and {len(caught) - 1} more)" if len(caught) > 1 else ""
+        raise AssertionError(f'{_label(name)}warned "{first.category.__name__}: {first.message}"{more}; '
+                             f"it must compute its result without warnings (for log(0) = -inf use "
+                             f"`with np.errstate(divide=\"ignore\"):`, for 0 / 0 `invalid=\"ignore\"`)")
+    return result

@@ -144,3 +144,39 @@ def test_reassignment_in_a_fresh_process_after_import():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "caught", out.stderr
+
+
+# ------------------------------------------------------------------------------ warnings
+
+
+def test_quietly_and_silenced_drop_warnings(recwarn):
+    assert C.quietly(np.log, 0.0) == -np.inf
+    with C.silenced():
+        out = np.zeros(2) / np.zeros(2)
+        import warnings
+        warnings.warn("loud", UserWarning)
+    assert np.isnan(out).all()
+    assert len(recwarn) == 0
+
+
+def test_assert_no_warnings_quotes_the_warning_and_returns_the_result():
+    msg = fails(C.assert_no_warnings, lambda: np.zeros(2) / np.zeros(2), name="bc_counting")
+    assert msg.startswith('bc_counting: warned "RuntimeWarning: invalid value encountered in divide"')
+    msg = fails(C.assert_no_warnings, np.log, np.zeros(3), name="ll")
+    assert '"RuntimeWarning: divide by zero encountered in log" (and' not in msg  # one ufunc call, one warning
+    assert 'warned "RuntimeWarning: divide by zero encountered in log"' in msg
+
+    def careful(x):
+        with np.errstate(divide="ignore"):
+            return np.log(x)
+
+    assert C.assert_no_warnings(careful, 0.0) == -np.inf
+    # a global np.seterr(all="ignore") does not hide the warning: the spec is the function's own behaviour
+    old = np.seterr(all="ignore")
+    try:
+        assert "divide by zero" in fails(C.assert_no_warnings, np.log, 0.0)
+    finally:
+        np.seterr(**old)
+    # the same warning twice in a row is reported twice (Python's once-per-location registry is bypassed)
+    for _ in range(2):
+        assert "divide by zero" in fails(C.assert_no_warnings, np.log, 0.0)

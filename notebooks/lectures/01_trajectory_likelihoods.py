@@ -2,15 +2,22 @@
 # # 01 · MDPs and trajectory likelihoods
 #
 # Imitation learning starts from demonstrations: an expert acts, we record what it saw and what
-# it did. This lecture sets up the language of the whole course and proves its first result:
+# it did. This lecture sets up the language of the whole course and proves its first result.
 #
-# 1. an MDP and a policy define a **probability distribution over trajectories**;
-# 2. its log, the **log-likelihood**, splits into a part that depends on the policy and a part
-#    that depends only on the environment;
-# 3. so maximising the likelihood of demonstrations over policies needs **no model of the
-#    dynamics**: that is behavior cloning (BC), and in a tabular MDP its solution is **counting**.
+# **Learning goals.** After this lecture you can
 #
-# Every claim below is checked by an experiment whose outcome the notebook asserts.
+# 1. define a finite-horizon Markov decision process (MDP) and a policy, stationary or time-indexed;
+# 2. write the probability of a trajectory, $p_\pi(\xi)$, and check that it is a distribution;
+# 3. split its log into a part that depends on the policy and a part that depends only on the
+#    environment, and conclude that maximising the likelihood of demonstrations needs **no model of
+#    the dynamics**: that is behavior cloning (BC);
+# 4. derive that tabular BC is **counting**, the minimiser of a KL divergence;
+# 5. define the **state distribution** $d_\pi$ of a policy, and say why BC's objective, measured
+#    on the expert's states, is not the whole story.
+#
+# **The picture first.** A trajectory is a chain of draws: a start state; the policy picks an
+# action from the current state; the world picks the next state from the current state and action.
+# Every formula below reads off this graph, one factor per arrow.
 
 # %%
 import dataclasses
@@ -20,26 +27,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from il_course import mdp as M
-from il_course.plotting import plot_grid, plot_policy, plot_trajectories
+from il_course.plotting import plot_grid, plot_policy, plot_trajectories, plot_trajectory_model
 
-rng = np.random.default_rng(0)  # every random draw below comes from this generator
+rng = np.random.default_rng(0)  # every random draw below comes from this generator, or a seeded one
 
-# %% [markdown]
-# ## 1. States, actions, dynamics
-#
-# A finite-horizon tabular MDP has $S$ states, $A$ actions, an initial distribution
-# $p_0(s)$, dynamics $P(s' \mid s, a)$ and a horizon $T$: a **trajectory**
-#
-# $$\xi = (s_0, a_0, s_1, a_1, \dots, s_{T-1}, a_{T-1}, s_T)$$
-#
-# has $T$ actions and $T + 1$ states. `il_course.mdp` stores `P` as an array of shape
-# `(S, A, S)`, `P[s, a, s2]` $= P(s_2 \mid s, a)$, and `p0` of shape `(S,)`.
-#
-# Our running example is a gridworld. Walls are not states; the goal `G` is absorbing. The
-# actions are up, right, down, left; with probability 0.1 the agent slips to one of the two
-# perpendicular directions. The expert is rewarded for every step it spends in the goal.
-
-# %%
 MAP = ["S...#....",
        ".##.#.##.",
        ".#.......",
@@ -48,56 +39,94 @@ MAP = ["S...#....",
 world = M.gridworld_from_map(MAP, horizon=20, slip=0.1, step_reward=-0.01)
 S, A, T = world.n_states, world.n_actions, world.horizon
 start, goal = world.grid.state(0, 0), world.grid.state(4, 8)
-print(world)
+vi = M.value_iteration(world)
+expert = vi.policy  # (T, S, A), one-hot: the optimal time-indexed policy
+demo_states, demo_actions = M.sample_trajectories(world, expert, 100, rng)  # (100, T+1), (100, T)
 
+fig = plt.figure(figsize=(13, 3.3), constrained_layout=True)
+ax_graph, ax_grid = fig.subplots(1, 2, width_ratios=[1.6, 1])
+plot_trajectory_model(3, ax=ax_graph)
+plot_grid(world, ax=ax_grid, title="the running example: 15 expert demonstrations")
+plot_trajectories(world, demo_states[:15], ax=ax_grid)
+plt.show()
+
+# %% [markdown]
+# ## 1. States, actions, dynamics, rewards
+#
+# A finite-horizon tabular MDP has $S$ states, $A$ actions, an initial distribution $p_0(s)$,
+# dynamics $P(s' \mid s, a)$ (the probability that the next state is $s'$ after action $a$ in state
+# $s$), a reward $r(s, a)$ and a horizon $T$. A **trajectory**
+#
+# $$\xi = (s_0, a_0, s_1, a_1, \dots, s_{T-1}, a_{T-1}, s_T)$$
+#
+# has $T$ actions and $T + 1$ states; its **return** is $\sum_{t=0}^{T-1} r(s_t, a_t)$ (the final
+# state $s_T$ earns nothing). `il_course.mdp` stores `P` as an array of shape `(S, A, S)`,
+# `P[s, a, s_next]` $= P(s' \mid s, a)$, `p0` of shape `(S,)` and `r` of shape `(S, A)`.
+#
+# Our running example is the gridworld above. Walls are not states; the goal `G` is absorbing. The
+# actions are up, right, down, left; with probability 0.1 the agent slips to one of the two
+# perpendicular directions. Every step in the goal earns 1, every other step costs 0.01.
+
+# %%
+print(world)
 s = world.grid.state(2, 2)
 print("from cell (2, 2), action 'right': next-state probabilities",
-      {tuple(world.grid.cell_of_state[s2].tolist()): float(p) for s2, p in enumerate(world.P[s, M.RIGHT]) if p > 0})
+      {tuple(world.grid.cell_of_state[s_next].tolist()): float(p)
+       for s_next, p in enumerate(world.P[s, M.RIGHT]) if p > 0})
+print(f"rewards: {world.r[goal, 0]} per step in the goal, {world.r[start, 0]} elsewhere")
+assert np.allclose(world.P.sum(axis=-1), 1.0) and (world.P >= 0).all()
+assert np.isclose(world.P[s, M.RIGHT].max(), 0.9)
 
 # %% [markdown]
 # Each row `P[s, a, :]` is a probability distribution over next states (the `TabularMDP`
 # constructor rejects anything else). Moving right from (2, 2) goes right with probability 0.9
 # and slips up or down with 0.05 each; a slip into a wall stays put.
-
-# %%
-assert np.allclose(world.P.sum(axis=-1), 1.0) and (world.P >= 0).all()
-assert np.isclose(world.P[s, M.RIGHT].max(), 0.9)
-
-# %% [markdown]
+#
 # ## 2. Policies and an expert
 #
 # A **policy** $\pi(a \mid s)$ is an array `(S, A)` whose rows are distributions over actions.
-# In a finite-horizon problem the best behaviour may depend on the time left, so we also allow
-# a **time-indexed** policy $\pi_t(a \mid s)$, shape `(T, S, A)`.
+# In a finite-horizon problem the best action may depend on the time left, so we also allow a
+# **time-indexed** policy $\pi_t(a \mid s)$, shape `(T, S, A)`.
 #
 # Our expert is optimal: finite-horizon value iteration (backward induction,
-# $Q_t = r + P V_{t+1}$, $V_t = \max_a Q_t$) gives a deterministic time-indexed policy.
+# $Q_t(s, a) = r(s, a) + \sum_{s'} P(s' \mid s, a) V_{t+1}(s')$, $V_t = \max_a Q_t$, $V_T = 0$) gives
+# a deterministic time-indexed policy. Does it use the time? Compare its action at each $(t, s)$
+# with its action at $t = 0$.
 
 # %%
-vi = M.value_iteration(world)
-expert = vi.policy  # (T, S, A), one-hot
-demo_states, demo_actions = M.sample_trajectories(world, expert, 100, rng)  # (100, T+1), (100, T)
+expert_action = expert.argmax(-1)  # (T, S)
+changed = expert_action != expert_action[0]  # (T, S): a different action than at t = 0
+visited = np.zeros((T, S), bool)
+visited[np.broadcast_to(np.arange(T), demo_actions.shape), demo_states[:, :-1]] = True
+print(f"the expert's action differs from its t = 0 action on {changed.sum()} of {T * S} (t, s) pairs; "
+      f"the 100 demonstrations visit {visited.sum()} pairs, and on those it differs {(changed & visited).sum()} times")
+assert changed.sum() > 0 and (changed & visited).sum() == 0
+# V_t(s) = -0.01 (T - t): only step costs are left, the goal cannot be reached in time to earn anything
+hopeless = vi.V[:T] <= -0.01 * (T - np.arange(T))[:, None] + 1e-9  # (T, S)
+print(f"{(changed & hopeless).sum()} of the {changed.sum()} changed pairs are hopeless: from there no action "
+      f"reaches the goal in time to earn a reward")
+assert (changed & hopeless).sum() == changed.sum()
 
-fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
-plot_grid(world, vi.V[0], ax=axes[0], label="$V_0(s)$", title="value at t = 0 and the expert's actions")
-plot_policy(world, expert, t=0, ax=axes[0])
-plot_grid(world, ax=axes[1], title="15 of 100 expert demonstrations (slip 0.1)")
-plot_trajectories(world, demo_states[:15], ax=axes[1])
+fig, ax = plt.subplots(figsize=(7, 2.6))
+ax.bar(np.arange(T), changed.sum(1), color="tab:orange", label="states whose action differs from t = 0")
+ax.bar(np.arange(T), (changed & visited).sum(1), color="tab:blue", label="... of them visited by the demonstrations")
+ax.set(xlabel="time step t", ylabel="number of states", title="the expert is time-indexed, but not on its own path")
+ax.legend(fontsize=8)
 plt.show()
 
-reached = (demo_states[:, -1] == goal).mean()
-print(f"{reached:.0%} of the demonstrations end in the goal")
-assert reached == 1.0  # the horizon leaves enough slack for slips
-
 # %% [markdown]
-# The demonstrations are not all the same even though the expert is deterministic: the
-# world slips, and the expert reacts to wherever it lands.
+# Late in the horizon, from states too far from the goal to reach it in time, every action earns the
+# same (the step cost only): the actions **tie**, and value iteration breaks ties by the lowest index
+# ("up"). So the expert is genuinely time-indexed. But on every (time, state) pair its own
+# demonstrations pass through, it takes the same action as at $t = 0$: there, a stationary policy
+# can copy it exactly. We will use that in section 8.
 #
 # ## 3. The probability of a trajectory
 #
-# Sampling a trajectory draws $s_0 \sim p_0$, then alternately $a_t \sim \pi_t(\cdot \mid s_t)$
-# and $s_{t+1} \sim P(\cdot \mid s_t, a_t)$. By the chain rule of probability, each draw depending
-# only on the previous state (the Markov property),
+# Sampling a trajectory draws $s_0 \sim p_0$, then alternately $a_t \sim \pi_t(\cdot \mid s_t)$ (the
+# action depends on the current state and the time) and $s_{t+1} \sim P(\cdot \mid s_t, a_t)$ (the
+# next state depends on the current state and action): each draw depends only on the arrows into it
+# in the graph above, the Markov property. By the chain rule of probability,
 #
 # $$p_\pi(\xi) = p_0(s_0) \prod_{t=0}^{T-1} \pi_t(a_t \mid s_t)\, P(s_{t+1} \mid s_t, a_t).$$
 #
@@ -139,8 +168,9 @@ top = np.argsort(p_all)[::-1][:20]
 fig, ax = plt.subplots(figsize=(10, 2.8))
 ax.bar(np.arange(20) - 0.2, p_all[top], width=0.4, label="$p_\\pi(\\xi)$, formula")
 ax.bar(np.arange(20) + 0.2, frequency[top], width=0.4, label=f"frequency in {n} samples")
-ax.set_xlabel("the 20 most likely trajectories")
+ax.set_xlabel("the 20 most likely trajectories (rank)")
 ax.set_ylabel("probability")
+ax.set_title("the formula and the sampler agree")
 ax.legend()
 plt.show()
 
@@ -156,8 +186,8 @@ uniform = M.uniform_policy(long_world)
 long_states, long_actions = M.sample_trajectories(long_world, uniform, 1, rng)
 p_long = trajectory_probability(long_world, uniform, long_states[0], long_actions[0])
 log_p_long = math.log(long_world.p0[long_states[0, 0]]) + sum(
-    math.log(uniform[s_, a_]) + math.log(long_world.P[s_, a_, s2])
-    for s_, a_, s2 in zip(long_states[0, :-1], long_actions[0], long_states[0, 1:]))
+    math.log(uniform[s_, a_]) + math.log(long_world.P[s_, a_, s_next])
+    for s_, a_, s_next in zip(long_states[0, :-1], long_actions[0], long_states[0, 1:]))
 print(f"600 steps: product of probabilities = {p_long}, sum of logs = {log_p_long:.1f}")
 assert p_long == 0.0 and math.isfinite(log_p_long)
 
@@ -191,7 +221,7 @@ def log_likelihood_parts(mdp, pi, states, actions):
 # environment part is the same for every policy, so it cancels in any difference (any
 # likelihood *ratio*):
 #
-# $$\log \frac{p_{\pi}(\mathcal D)}{p_{\pi'}(\mathcal D)} = \sum_{i, t} \log \frac{\pi(a_t^i \mid s_t^i)}{\pi'(a_t^i \mid s_t^i)}.$$
+# $$\log \frac{p_{\pi}(\mathcal D)}{p_{\pi'}(\mathcal D)} = \sum_{i, t} \log \frac{\pi_t(a_t^i \mid s_t^i)}{\pi'_t(a_t^i \mid s_t^i)}.$$
 #
 # Experiment: take 60 candidate policies (mixtures of a noisy copy of the expert with random
 # policies) and score them on the 100 demonstrations, once with the true world and once with a
@@ -212,8 +242,8 @@ assert np.array_equal(np.argsort(scores_true), np.argsort(scores_wrong))  # the 
 
 fig, ax = plt.subplots(figsize=(4.5, 3.6))
 ax.plot(scores_true, scores_wrong, ".")
-ax.set_xlabel("log-likelihood, true dynamics")
-ax.set_ylabel("log-likelihood, wrong dynamics")
+ax.set_xlabel("log-likelihood (nats), true dynamics")
+ax.set_ylabel("log-likelihood (nats), wrong dynamics")
 ax.set_title("60 policies: a line of slope 1")
 plt.show()
 
@@ -223,22 +253,25 @@ plt.show()
 # $$\arg\max_\pi \sum_i \log p_\pi(\xi_i) = \arg\max_\pi \sum_{i, t} \log \pi_t(a^i_t \mid s^i_t).$$
 #
 # This is **behavior cloning**: supervised learning of actions from states, maximum likelihood
-# with no model of the world. (Knowing the world still matters for what the cloned policy
-# *does* when it runs: that is unit 03.)
+# with no model of the world. (What the cloned policy *does* when it runs still depends on the
+# world: section 7, and unit 03.)
 #
 # ## 6. Tabular BC is counting
 #
-# Let $N(s, a)$ be how often the demonstrations take $a$ in $s$, and $N(s) = \sum_a N(s, a)$.
-# For a stationary policy the objective separates over states:
+# Let $N(s, a)$ be how often the demonstrations take $a$ in $s$ (at any $t < T$), $N(s) = \sum_a N(s, a)$
+# and $M = \sum_s N(s)$ the number of (state, action) pairs. For a stationary policy the objective
+# separates over states:
 #
-# $$\sum_{i, t} \log \pi(a^i_t \mid s^i_t) = \sum_s N(s) \sum_a q_s(a) \log \pi(a \mid s),
-#   \qquad q_s(a) = \frac{N(s, a)}{N(s)}.$$
+# $$\frac1M \sum_{i, t} \log \pi(a^i_t \mid s^i_t) = \sum_s \hat d(s) \sum_a q_s(a) \log \pi(a \mid s),
+#   \qquad \hat d(s) = \frac{N(s)}{M},\quad q_s(a) = \frac{N(s, a)}{N(s)}.$$
 #
-# For each visited state, $\sum_a q_s(a) \log \pi(a \mid s) = \sum_a q_s(a) \log q_s(a) -
-# \mathrm{KL}(q_s \,\|\, \pi(\cdot \mid s))$, and the KL divergence is $\ge 0$ with equality
-# only at $\pi(\cdot \mid s) = q_s$. So the maximum-likelihood policy is the **empirical
-# frequency** $\hat\pi(a \mid s) = N(s, a) / N(s)$. In an unvisited state every choice has the same
-# likelihood: the data say nothing there, and we need a rule; we use the uniform distribution.
+# For each visited state, $\sum_a q_s(a) \log \pi(a \mid s) = -H(q_s) - \mathrm{KL}(q_s \,\|\, \pi(\cdot \mid s))$
+# with $H$ the entropy, and the KL divergence is $\ge 0$ with equality only at $\pi(\cdot \mid s) = q_s$.
+# So BC minimises an **expected KL divergence**, $\sum_s \hat d(s)\, \mathrm{KL}(q_s \,\|\, \pi(\cdot \mid s))$,
+# and its solution is the **empirical frequency** $\hat\pi(a \mid s) = N(s, a) / N(s)$. In an
+# unvisited state every choice has the same likelihood: the data say nothing there, and we need a
+# rule; we use the uniform distribution. (The exercise has you implement this expected KL and the
+# gradient of the likelihood, and check both against enumeration.)
 #
 # **Claim: the counted policy beats every other policy in likelihood.** Demonstrations of a
 # *noisy* demonstrator make this non-trivial, the best policy is then not deterministic: a
@@ -271,97 +304,195 @@ fig, ax = plt.subplots(figsize=(6, 2.8))
 ax.hist(others, bins=40, color="0.6", label="perturbed policies")
 ax.axvline(best, color="tab:red", label="counted policy $\\hat\\pi$")
 ax.axvline(truth, color="tab:blue", linestyle="--", label="the demonstrator")
-ax.set_xlabel("policy log-likelihood of the 100 noisy demonstrations")
+ax.set_xlabel("policy log-likelihood (nats) of the 100 noisy demonstrations")
+ax.set_ylabel("number of policies")
 ax.legend(loc="upper left")
 plt.show()
 
 # %% [markdown]
 # The counted policy explains the data even better than the policy that produced it: maximum
 # likelihood fits the sample, noise included. With more data the two get closer, measured
-# on the states of the expert's path (visited often enough to estimate):
+# on the states of the expert's path (visited often enough to estimate), over 10 independent draws
+# of demonstrations per size:
 
 # %%
 on_path = np.unique(demo_states[:, :-1])  # states of the clean expert demonstrations
 on_path = on_path[on_path != goal]
 target = noisy[on_path]
-errors = []
 sizes = [10, 30, 100, 300, 1000]
-for n_demos in sizes:
-    s_n, a_n = M.sample_trajectories(world, noisy, n_demos, np.random.default_rng(n_demos))
-    c = np.zeros((S, A))
-    np.add.at(c, (s_n[:, :-1], a_n), 1)  # the vectorised form of the loop above
-    estimate = np.where(c.sum(1, keepdims=True) > 0, c / np.maximum(c.sum(1, keepdims=True), 1), 1 / A)
-    errors.append(float(np.abs(estimate[on_path] - target).sum(axis=1).mean() / 2))  # total variation
-print("mean total-variation distance to the demonstrator:", dict(zip(sizes, np.round(errors, 3))))
-assert errors[-1] < errors[0] and errors[-1] < 0.1
+tv = np.zeros((len(sizes), 10))  # mean total-variation distance to the demonstrator, per draw
+for i, n_demos in enumerate(sizes):
+    for draw in range(10):
+        s_n, a_n = M.sample_trajectories(world, noisy, n_demos, np.random.default_rng([n_demos, draw]))
+        c = np.zeros((S, A))
+        np.add.at(c, (s_n[:, :-1], a_n), 1)  # the vectorised form of the loop above
+        estimate = np.where(c.sum(1, keepdims=True) > 0, c / np.maximum(c.sum(1, keepdims=True), 1), 1 / A)
+        tv[i, draw] = np.abs(estimate[on_path] - target).sum(axis=1).mean() / 2
+print("mean total-variation distance to the demonstrator (mean and range over 10 draws):")
+for n_demos, row in zip(sizes, tv):
+    print(f"  {n_demos:5d} demos: {row.mean():.3f} ({row.min():.3f} .. {row.max():.3f})")
+assert (tv[-1].max() < tv[0].min()) and tv[-1].max() < 0.1
+assert np.all(np.diff(tv.mean(1)) < 0)
 
 # %% [markdown]
-# ## 7. BC from clean demonstrations
+# ## 7. The state distribution, and what BC's objective leaves out
 #
-# The expert is time-indexed, the counted policy stationary: counting pools all time steps. In
-# this world that costs nothing: on every state its demonstrations pass through, the expert
-# takes the same action whatever the time, so counting gives a deterministic policy on every
-# visited state, identical to the expert's choice there. (A time-indexed count, $N_t(s, a)$,
-# fits the same data with $T$ times fewer samples per entry.) Unvisited states get the uniform rule.
+# The expected KL above weighs each state by $\hat d(s)$, the fraction of the demonstrations' steps
+# spent in $s$. It estimates the **state distribution** of the expert, the distribution of states a
+# policy visits, averaged over time:
+#
+# $$d_\pi(s) = \frac{1}{T} \sum_{t=0}^{T-1} p_t(s \mid \pi), \qquad p_t(s \mid \pi) = \Pr(s_t = s \text{ under } \pi).$$
+#
+# So BC minimises $\mathbb{E}_{s \sim d_{\pi^*}} \mathrm{KL}(\pi^*(\cdot \mid s) \,\|\, \pi(\cdot \mid s))$
+# (with its sample version $\hat d$): a loss **on the expert's states**. When the learner acts, it
+# visits states from its own $d_\pi$, and the loss that matters is measured there,
+# $\mathbb{E}_{s \sim d_\pi} [\ell(\pi^*(s), \pi(s))]$: a distribution that depends on the policy
+# being learned. Estimate both distributions by sampling 20 000 episodes, for the expert and for
+# BC from 3 demonstrations, and ask how much of its time each spends in states the demonstrations
+# never showed (where BC has only the uniform rule), over 10 draws of the 3 demonstrations.
 
 # %%
-counts = np.zeros((S, A))
-np.add.at(counts, (demo_states[:, :-1], demo_actions), 1)
-visits = counts.sum(axis=1)
-bc = np.where(visits[:, None] > 0, counts / np.maximum(visits[:, None], 1), 1 / A)
-visited = visits > 0
-print(f"{visited.sum()} of {S} states visited; on them BC is deterministic: "
-      f"{bool(np.all(bc[visited].max(axis=1) == 1.0))}")
-assert np.all(bc[visited].max(axis=1) == 1.0)
+def count_policy(states, actions):
+    """Tabular BC, stationary: N(s, a) / N(s), uniform where N(s) = 0."""
+    c = np.zeros((S, A))
+    np.add.at(c, (states[:, :-1], actions), 1)
+    return np.where(c.sum(1, keepdims=True) > 0, c / np.maximum(c.sum(1, keepdims=True), 1), 1 / A)
+
+
+def state_distribution(policy, n, seed):
+    """Monte Carlo estimate of d_pi (S,): the fraction of the steps t < T spent in each state."""
+    states, _ = M.sample_trajectories(world, policy, n, np.random.default_rng(seed))
+    return np.bincount(states[:, :-1].ravel(), minlength=S) / states[:, :-1].size
+
+
+d_expert = state_distribution(expert, 20_000, seed=1)
+off_data = {"expert": [], "BC": []}
+for draw in range(10):
+    s3, a3 = M.sample_trajectories(world, expert, 3, np.random.default_rng([3, draw]))
+    unseen = np.setdiff1d(np.arange(S), s3[:, :-1])
+    d_bc = state_distribution(count_policy(s3, a3), 20_000, seed=100 + draw)
+    off_data["expert"].append(d_expert[unseen].sum())
+    off_data["BC"].append(d_bc[unseen].sum())
+off_data = {k: np.array(v) for k, v in off_data.items()}
+print("time spent in states the 3 demonstrations never visited, over 10 draws:")
+print(f"  the expert: {off_data['expert'].round(3)}\n  BC itself:  {off_data['BC'].round(3)}")
+assert np.all(off_data["BC"] > off_data["expert"])
+
+fig, axes = plt.subplots(1, 2, figsize=(12, 3.2), constrained_layout=True)
+plot_grid(world, d_expert, ax=axes[0], cmap="Blues", vmin=0, label="$d_{\\pi^*}(s)$",
+          title="the expert's state distribution (20 000 episodes)")
+plot_grid(world, d_bc, ax=axes[1], cmap="Oranges", vmin=0, label="$d_{\\pi}(s)$",
+          title="BC from 3 demonstrations (last draw)")
+plot_trajectories(world, s3, ax=axes[1], color="tab:blue")
+plt.show()
+
+# %% [markdown]
+# On every draw the BC policy spends more of its time off the demonstrations than the expert does
+# (the blue paths are its 3 demonstrations): its small loss on the expert's states says little
+# about the states it actually visits. Unit 03 computes both distributions exactly and bounds what
+# the difference can cost; unit 04 (DAgger) trains on the learner's own distribution.
+#
+# ## 8. BC from clean demonstrations
+#
+# The expert is time-indexed, the counted policy stationary: counting pools all time steps. By
+# section 2 that costs nothing on the data: on every (time, state) pair the demonstrations visit,
+# the expert's action is the same at every time, so counting gives a deterministic policy on every
+# visited state, identical to the expert's choice there. (A time-indexed count, $N_t(s, a)$, would
+# fit the same data with $T$ times fewer samples per entry.) Unvisited states get the uniform rule.
+
+# %%
+bc = count_policy(demo_states, demo_actions)
+visited_states = np.unique(demo_states[:, :-1])
+print(f"{len(visited_states)} of {S} states visited; on them BC is deterministic: "
+      f"{bool(np.all(bc[visited_states].max(axis=1) == 1.0))}")
+assert np.all(bc[visited_states].max(axis=1) == 1.0)
 agree = [np.argmax(bc[s_]) == np.argmax(expert[t, s_]) for s_, t in
          zip(demo_states[:, :-1].ravel(), np.tile(np.arange(T), len(demo_states)))]
 assert all(agree)  # on the data, BC takes the expert's action at every step
 
 fig, ax = plt.subplots(figsize=(6.5, 3.6))
-plot_grid(world, np.log1p(visits), ax=ax, cmap="Blues", vmin=0, label="log(1 + N(s))",
+visit_counts = np.bincount(demo_states[:, :-1].ravel(), minlength=S)
+plot_grid(world, np.log1p(visit_counts), ax=ax, cmap="Blues", vmin=0, label="log(1 + N(s))",
           title="BC from 100 demos: visits and the counted policy")
 plot_policy(world, bc, ax=ax, color="tab:red")
 plt.show()
 
 # %% [markdown]
-# Where the expert never went, BC has only the uniform rule. How much that matters depends on
-# how often the learner ends up there: roll out BC policies learnt from few and many
-# demonstrations.
+# How well does BC do when it runs? Measure it with what the expert optimises. The return counts
+# the reward of $(s_t, a_t)$ for $t < T$: a step *into* the goal at the last step earns nothing. So
+# the reward-aligned **success** is "in the goal at $t = T - 1$", the last state that earns a
+# reward; we report it with the mean return (both from 20 000 episodes per policy, over 10 draws of
+# demonstrations per size).
+#
+# Why not "in the goal at $s_T$"? Because the optimal expert does not try for it: from a state where
+# the goal can be reached only at $T$, every action earns the same, the actions tie, and the expert
+# takes "up". A stationary BC policy keeps walking and sometimes arrives at $T$, which that metric
+# would credit, making BC look better than the expert that taught it (an earlier version of this
+# lecture fell into that trap). The last line printed below counts those late arrivals.
 
 # %%
-success = {}
-for n_demos in [1, 3, 10, 30, 100]:
-    s_n, a_n = demo_states[:n_demos], demo_actions[:n_demos]
-    c = np.zeros((S, A))
-    np.add.at(c, (s_n[:, :-1], a_n), 1)
-    policy_n = np.where(c.sum(1, keepdims=True) > 0, c / np.maximum(c.sum(1, keepdims=True), 1), 1 / A)
-    rollouts, _ = M.sample_trajectories(world, policy_n, 2000, rng)
-    success[n_demos] = float((rollouts[:, -1] == goal).mean())
-expert_rollouts, _ = M.sample_trajectories(world, expert, 2000, rng)
-success_expert = (expert_rollouts[:, -1] == goal).mean()
-print("BC success rate by number of demonstrations:", success, f"expert: {success_expert:.3f}")
-assert success[1] < success[100] and success[100] >= 0.95
+def run(policy, seed, n=20_000):
+    """(success at T-1, success at T, mean return, standard error of the mean return) of n episodes."""
+    states, actions = M.sample_trajectories(world, policy, n, np.random.default_rng(seed))
+    returns = world.r[states[:, :-1], actions].sum(axis=1)
+    return (states[:, -2] == goal).mean(), (states[:, -1] == goal).mean(), returns.mean(), returns.std() / math.sqrt(n)
 
-fig, ax = plt.subplots(figsize=(5, 3))
-ax.semilogx(list(success), list(success.values()), "o-", label="BC (counting)")
-ax.axhline(success_expert, color="k", linestyle="--", label="expert")
+
+expert_run = run(expert, seed=7)
+se = math.sqrt(expert_run[0] * (1 - expert_run[0]) / 20_000)
+print(f"expert: in the goal at T-1 {expert_run[0]:.4f} (standard error {se:.4f}), at T {expert_run[1]:.4f}, "
+      f"mean return {expert_run[2]:.3f}")
+demo_sizes = [1, 3, 10, 30, 100]
+results = np.zeros((len(demo_sizes), 10, 4))  # (size, draw, [success T-1, success T, return, its SE])
+for i, n_demos in enumerate(demo_sizes):
+    for draw in range(10):
+        s_n, a_n = M.sample_trajectories(world, expert, n_demos, np.random.default_rng([n_demos, draw, 1]))
+        results[i, draw] = run(count_policy(s_n, a_n), seed=1000 * i + draw)
+for n_demos, r in zip(demo_sizes, results):
+    print(f"BC from {n_demos:3d} demos: success at T-1 {r[:, 0].mean():.3f} ({r[:, 0].min():.3f} .. {r[:, 0].max():.3f}), "
+          f"mean return {r[:, 2].mean():.2f} ({r[:, 2].min():.2f} .. {r[:, 2].max():.2f})")
+late = results[:, :, 1] - results[:, :, 0]  # BC episodes that reach the goal only at T
+print(f"expert episodes that arrive only at T: {expert_run[1] - expert_run[0]:.4f}; BC (10 or more demos): "
+      f"{late[2:].mean():.4f} on average, up to {late[2:].max():.4f}")
+# nobody beats the optimal expert, beyond 4 standard errors of the Monte Carlo difference
+excess = (results[:, :, 2] - expert_run[2]) / np.sqrt(results[:, :, 3] ** 2 + expert_run[3] ** 2)
+print(f"BC's mean return minus the expert's, in standard errors: at most {excess.max():.1f}")
+assert np.all(excess < 4)
+assert np.all(results[:, :, 0] <= expert_run[0] + 4 * (se + math.sqrt(0.25 / 20_000)))
+assert results[0, :, 0].mean() < results[-1, :, 0].mean() and results[-1, :, 0].min() >= 0.95
+assert late[2:].mean() > 10 * max(expert_run[1] - expert_run[0], 1e-4)
+
+fig, ax = plt.subplots(figsize=(6, 3.2))
+ax.semilogx(demo_sizes, results[:, :, 0], color="tab:blue", alpha=0.3, lw=1)  # one line per draw
+ax.semilogx(demo_sizes, results[:, :, 0].mean(1), "o-", color="tab:blue", lw=2, label="BC (counting), mean of 10 draws")
+ax.axhline(expert_run[0], color="k", linestyle="--", label="the expert")
 ax.set_xlabel("number of demonstrations")
-ax.set_ylabel("reaches the goal")
+ax.set_ylabel("in the goal at t = T - 1")
+ax.set_title("BC's success, one thin line per draw of demonstrations")
+ax.set_xticks(demo_sizes, [str(n) for n in demo_sizes])
+ax.minorticks_off()
 ax.legend()
 plt.show()
 
 # %% [markdown]
+# BC approaches the expert as the demonstrations cover more of the states it reaches, and never
+# exceeds it (beyond Monte Carlo error), in return or in reward-aligned success; with few
+# demonstrations, which states the draw happened to cover matters a lot (the spread of the thin
+# lines).
+#
 # ## Summary
 #
-# - An MDP and a policy define $p_\pi(\xi) = p_0(s_0) \prod_t \pi_t(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)$,
+# - An MDP $(p_0, P, r, T)$ and a policy define $p_\pi(\xi) = p_0(s_0) \prod_t \pi_t(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)$,
 #   a distribution over trajectories (it sums to 1; sampling reproduces it).
 # - Work with $\log p_\pi$: products of probabilities underflow.
 # - The dynamics and the initial distribution add the same amount to the log-likelihood of every
 #   policy. Maximising the likelihood of demonstrations over the policy needs no model:
 #   behavior cloning is maximum likelihood on $(s_t, a_t)$ pairs.
-# - In a tabular MDP the maximiser is the empirical frequency $N(s, a) / N(s)$; unvisited states
-#   need a rule. How often the learner reaches states the expert never showed is what the next
-#   units are about.
+# - In a tabular MDP the maximiser is the empirical frequency $N(s, a) / N(s)$, the minimiser of an
+#   expected KL divergence under the demonstrations' state distribution; unvisited states need a rule.
+# - That distribution estimates the expert's $d_{\pi^*}$; the learner runs on its own $d_\pi$ and
+#   spends more time where the demonstrations say nothing. What that costs is unit 03.
 #
-# In the exercise you implement the log-likelihood of batches of trajectories (time-indexed
-# policies, impossible trajectories), its policy part, and BC by counting.
+# In the exercise you implement the log-likelihood of batches of trajectories, BC by counting, the
+# expected-KL objective and the likelihood's gradient for a softmax policy, each checked against
+# enumeration.

@@ -1,24 +1,22 @@
 # %% [markdown]
 # # Unit 02: Behavior cloning
 #
-# Unit 01 showed that the likelihood of a trajectory factorises,
-# $p_\pi(\xi) = p(s_0) \prod_t \pi(a_t \mid s_t)\, p(s_{t+1} \mid s_t, a_t)$, and that only the
-# policy terms depend on the policy's parameters. Maximising the likelihood of expert
-# demonstrations therefore needs no model of the dynamics: it is supervised learning of
-# actions from observations,
+# **Learning goals.** After this lecture you can
 #
-# $$\hat\theta = \arg\min_\theta \; -\frac{1}{N} \sum_{(o, a^*) \in \mathcal{D}} \log \pi_\theta(a^* \mid o).$$
+# 1. state behavior cloning (BC) as maximum likelihood, equivalently an expected KL divergence under
+#    the *expert's* state distribution, and say what it leaves out: the learner's own distribution;
+# 2. fit a Gaussian policy by its negative log-likelihood (NLL), relate it to the mean squared error
+#    (MSE), and read what its learned standard deviation means;
+# 3. explain, with measurements over training seeds, why a held-out loss and the rollout success
+#    rate rank policies differently;
+# 4. recognise the failure of BC under a **privileged teacher** (the expert sees the state, the
+#    learner a noisy observation of it): its cause (errors-in-variables, a shift of $p(a^* \mid o)$),
+#    its signature, and what fixes it;
+# 5. judge when BC is the right tool.
 #
-# This is **behavior cloning** (BC). In this lecture we
-#
-# 1. collect demonstrations from a scripted expert on the pymunk cart (`il_course/CartNav-v0`);
-# 2. compare the Gaussian negative log-likelihood (NLL) with the mean squared error (MSE);
-# 3. see why the held-out loss and the rollout success rate disagree;
-# 4. watch BC work on CartNav, and fail on a cart-pole whose learner sees noisy observations
-#    while the expert acts on the true state, which is the problem DAgger (unit 04) solves.
-#
-# Every claim below is checked by an `assert` in the cell that measures it; every number quoted
-# is printed by the notebook itself. The whole notebook runs in well under a minute on a laptop CPU.
+# **The picture first.** A round cart on a floor must drive to a goal and stop there. An expert
+# drives it; we record what the cart observed and what the expert did, and fit a policy to those
+# pairs. That is all BC is: supervised learning of actions from observations.
 
 # %%
 import math
@@ -29,46 +27,97 @@ import torch
 
 import il_course  # registers the environments
 from il_course.experts import expert_for, with_noise
-from il_course.plotting import animate, plot_cartnav, plot_cartpole
-from il_course.rollout import evaluate, flatten, rollout, summarize
-from il_course.train import fit, gaussian_mlp, input_scaling
+from il_course.plotting import animate, plot_cartnav, plot_cartpole, plot_trajectory_model
+from il_course.rollout import flatten, rollout, summarize
+from il_course.train import GaussianMLPEnsemble, fit_ensemble, gaussian_mlp, input_scaling
 
 torch.set_num_threads(1)  # small networks: one thread is faster, and every number reproducible
 
 NAV, POLE = "il_course/CartNav-v0", "il_course/CartPole-v0"
-N_EVAL, EVAL_SEED = 200, 10_000  # held-out episodes: env seeds 10_000 ... 10_199, never used for demos
-HELD_OUT_SEED = 5_000  # held-out *demonstrations* for the held-out loss
-STEPS = 1000  # Adam steps per training run (batch 256, lr 1e-3): about one second each
+EVAL_SEED = 10_000  # held-out episodes: env seeds 10_000 ...; demonstrations never use them
+HELD_OUT_SEED = 5_000  # held-out *demonstrations*, for the held-out loss
+SEEDS = range(5)  # every comparison: 5 training seeds, each with its own draw of demonstrations
+STEPS, BATCH, LR = 500, 128, 2e-3  # Adam on a 2x64 tanh MLP: enough for every fit below (measured)
 
-# %% [markdown]
-# ## 1. The cart and its expert
-#
-# `il_course/CartNav-v0` is a top-down round cart on a floor with friction, in a walled 4 m x 4 m
-# arena. The observation is $o = (x, y, v_x, v_y, g_x, g_y)$: position, velocity and the goal,
-# drawn anew every episode. The action is a 2D force in $[-1, 1]^2$. An episode succeeds when the
-# cart *stops* on the goal (within 0.1 m, slower than 0.1 m/s) within 10 s (200 steps).
-#
-# The expert is a PD controller on the true state, $a^* = \mathrm{clip}(k_p (g - p) - k_d v)$.
-# `rollout` runs episodes in one batched simulation and returns `Trajectory` objects; with
-# `expert=...` it also stores the expert's label at every visited state. Here the expert
-# drives, so the executed actions and the labels coincide.
 
-# %%
+def demo_seed(k: int) -> int:
+    """First env seed of the k-th draw of demonstrations (draws never share an episode)."""
+    return 100_000 * (k + 1)
+
+
+def train_many(datasets, loss, seeds):
+    """One Gaussian 2x64 MLP per (obs, act) data set, trained side by side (member k: seed k)."""
+    members = [gaussian_mlp(obs.shape[1], act.shape[1], in_shift=input_scaling(obs)[0],
+                            in_scale=input_scaling(obs)[1], seed=s) for (obs, act), s in zip(datasets, seeds)]
+    ensemble = GaussianMLPEnsemble(members)
+    fit_ensemble(ensemble, datasets, loss, steps=STEPS, batch_size=BATCH, lr=LR, seeds=list(seeds), progress=False)
+    return ensemble.members()
+
+
 EXPERT_NAV = expert_for(NAV)
-expert_eval = evaluate(NAV, EXPERT_NAV, N_EVAL, seed=EVAL_SEED)
-print("expert:", expert_eval)
-assert expert_eval.success_rate >= 0.99
-
-demos = rollout(NAV, EXPERT_NAV, 10, seed=0, expert=EXPERT_NAV)
-obs, act = flatten(demos)  # supervised pairs (o_t, a*_t)
-print(demos[0])
-print(f"10 demonstrations -> obs {obs.shape} {obs.dtype}, act {act.shape} {act.dtype}")
-ax = plot_cartnav(demos)
-ax.set_title("10 expert demonstrations (o start, x goal)");
+picture = rollout(NAV, EXPERT_NAV, 12, seed=0)
+fig = plt.figure(figsize=(12, 3.6), constrained_layout=True)
+ax_task, ax_model = fig.subplots(1, 2, width_ratios=[1, 2.2])
+plot_cartnav(picture, ax=ax_task)
+ax_task.set_title("the task: drive to the goal (x) and stop")
+plot_trajectory_model(3, policy="observation", expert_labels=True, ax=ax_model,
+                      title="BC's data: the learner's observation $o_t$ and the expert's label $a^*_t$")
 plt.show()
 
 # %% [markdown]
-# ## 2. Gaussian NLL versus MSE
+# The right-hand picture is the whole lecture in one graph. The expert's label $a^*_t = \pi^*(s_t)$
+# is a function of the *state*; the learner will act on what it *observes*, $o_t$. In the cart of
+# sections 1-5 the two coincide ($o_t = s_t$); in section 7 they do not, and that difference alone
+# breaks BC.
+#
+# ## 1. The cart and its expert
+#
+# `il_course/CartNav-v0` is a top-down round cart on a floor with friction, in a walled 4 m x 4 m
+# arena. The observation is $o = (x, y, v_x, v_y, g_x, g_y)$: position (m), velocity (m/s) and the
+# goal (m), drawn anew every episode. The action is a 2D force in $[-1, 1]^2$. An episode succeeds
+# when the cart *stops* on the goal (within 0.1 m, slower than 0.1 m/s) within 10 s (200 steps).
+#
+# The expert is a PD controller on the true state: $u = k_p (g - p) - k_d v$, **scaled down as a
+# vector** (its direction kept) until it fits in the box $[-1, 1]^2$, so it never needs clipping.
+# `rollout` runs episodes in one batched simulation and returns `Trajectory` objects; with
+# `expert=...` it also stores the expert's label at every visited state.
+
+# %%
+expert_nav = summarize(rollout(NAV, EXPERT_NAV, 200, seed=EVAL_SEED))
+print("expert:", expert_nav)
+assert expert_nav.success_rate >= 0.99
+
+demos = rollout(NAV, EXPERT_NAV, 10, seed=demo_seed(0), expert=EXPERT_NAV)
+obs, act = flatten(demos)  # supervised pairs (o_t, a*_t)
+print(demos[0])
+print(f"10 demonstrations -> obs {obs.shape} {obs.dtype}, act {act.shape} {act.dtype}")
+print(f"largest |a*| over the data: {np.abs(act).max():.3f} (rescaled, never beyond 1)")
+assert np.abs(act).max() <= 1.0
+
+# %% [markdown]
+# ## 2. What BC optimises, and what it does not
+#
+# Unit 01 showed that the likelihood of a trajectory factorises and that only the policy terms
+# depend on the policy. With $d_\pi(s) = \frac{1}{T} \sum_t p_t(s \mid \pi)$, the distribution of
+# states that a policy visits (unit 01), maximum likelihood on the expert's demonstrations is
+#
+# $$\min_\theta \; \mathbb{E}_{s \sim d_{\pi^*}}\, \mathbb{E}_{a^* \sim \pi^*(\cdot \mid s)}
+#   \big[-\log \pi_\theta(a^* \mid o)\big]
+#   = \min_\theta \; \mathbb{E}_{s \sim d_{\pi^*}} \mathrm{KL}\big(\pi^*(\cdot \mid s) \,\|\, \pi_\theta(\cdot \mid o)\big)
+#   + \text{const},$$
+#
+# an expected KL divergence **under the expert's state distribution** (the constant is the expert's
+# entropy; a deterministic expert makes it the NLL of its actions). It is supervised learning: the
+# inputs come from a fixed distribution, "provided exogenously" as one of the source decks puts it.
+# What we care about is how the policy behaves on the states *it* visits:
+#
+# $$\mathbb{E}_{s \sim d_{\pi_\theta}} \big[\ell\big(\pi^*(s), \pi_\theta(o)\big)\big],$$
+#
+# where the distribution itself depends on $\theta$. BC minimises the first and hopes for the second.
+# Section 4 measures both on the same policies; unit 03 bounds the gap between them; unit 04 (DAgger)
+# minimises the second directly.
+#
+# ## 3. Gaussian NLL versus MSE
 #
 # A Gaussian policy outputs a mean $\mu_\theta(o)$ and a log standard deviation
 # $\log\sigma_\theta(o)$ per action dimension ($d = 2$ here). Its NLL of an expert action is
@@ -78,28 +127,20 @@ plt.show()
 #
 # With a **fixed** $\sigma$ the last two terms are constants and the first is the squared error
 # scaled by $1/(2\sigma^2)$: the NLL *is* the MSE (summed over action dimensions), up to a scale
-# and a constant. Same minimiser, gradients scaled by $1/(2\sigma^2)$. We check both on a batch.
-#
-# `gaussian_mlp` builds such a network (`forward` returns `(mean, log_std)`, with `log_std`
-# clamped to $[-5, 2]$); `torch.distributions.Normal` gives the log-density. (The exercise asks you
-# to write the NLL yourself, in a form that stays accurate for any `log_std`.)
+# and a constant; same minimiser, gradients scaled by $1/(2\sigma^2)$. We check both on a batch.
+# `gaussian_mlp` builds such a network (`forward` returns `(mean, log_std)`, `log_std` clamped to
+# $[-5, 2]$). (The exercise asks you to write the NLL yourself, accurate for any `log_std`.)
 
 # %%
-def nll_loss(model, obs, act):
-    """BC loss of a Gaussian policy: the batch mean of -log N(act; mean, diag(std^2))."""
-    mean, log_std = model(obs)  # (B, d), (B, d)
-    return -torch.distributions.Normal(mean, log_std.exp()).log_prob(act).sum(-1).mean()
+def fixed_std_nll(model, obs, act, std):
+    mean, _ = model(obs)
+    return -torch.distributions.Normal(mean, torch.full_like(mean, std)).log_prob(act).sum(-1).mean()
 
 
 def mse_loss(model, obs, act):
     """The squared error of the mean action, summed over action dims, averaged over the batch."""
     mean, _ = model(obs)
     return ((mean - act) ** 2).sum(-1).mean()
-
-
-def fixed_std_nll(model, obs, act, std):
-    mean, _ = model(obs)
-    return -torch.distributions.Normal(mean, torch.full_like(mean, std)).log_prob(act).sum(-1).mean()
 
 
 model = gaussian_mlp(6, 2, seed=0)
@@ -113,7 +154,8 @@ assert math.isclose(nll_value.item(), (mse_value / (2 * std**2) + constant).item
 
 grad_nll = torch.autograd.grad(nll_value, list(model.parameters()))
 grad_mse = torch.autograd.grad(mse_value, list(model.parameters()))
-worst = max(((g1 - g2 / (2 * std**2)).abs().max() / g1.abs().max()).item() for g1, g2 in zip(grad_nll, grad_mse) if g1.abs().max() > 0)
+worst = max(((g1 - g2 / (2 * std**2)).abs().max() / g1.abs().max()).item()
+            for g1, g2 in zip(grad_nll, grad_mse) if g1.abs().max() > 0)
 print(f"gradients: NLL = MSE / (2 std^2), largest relative difference {worst:.1e}")
 assert worst < 1e-4
 
@@ -121,287 +163,545 @@ assert worst < 1e-4
 # ### What the learned variance adds
 #
 # With $\sigma_\theta(o)$ learned, the NLL fits a whole action *distribution*: its spread says how
-# much the demonstrator's action varies at $o$. To see it, we record a demonstrator that really is
+# much the demonstrator's action varies at $o$. To see it, record a demonstrator that really is
 # noisy: the expert with Gaussian noise of std 0.3 on the x-force and 0.1 on the y-force
-# (`with_noise`), and fit the NLL to the *executed* (noisy) actions. The learned standard
-# deviations should recover the noise. An MSE fit has no such output: it only learns the mean.
+# (`with_noise`; the env clips the result to the box), and fit the NLL to the *executed* actions.
+# Five training seeds, each with its own 20 noisy demonstrations:
 
 # %%
 DEMO_NOISE = np.array([0.3, 0.1])
-noisy_demonstrator = with_noise(EXPERT_NAV, DEMO_NOISE, np.random.default_rng(0))
-noisy_nav_demos = rollout(NAV, noisy_demonstrator, 20, seed=2_000, expert=EXPERT_NAV)
-obs_n, act_n = flatten(noisy_nav_demos, target="act")  # what the noisy demonstrator did
-
-shift, scale = input_scaling(obs_n)
-model_noisy = gaussian_mlp(6, 2, in_shift=shift, in_scale=scale, seed=0)
-fit(model_noisy, (obs_n, act_n), nll_loss, steps=STEPS, seed=0, progress=False)
+noisy_sets = []
+for k in SEEDS:
+    demonstrator = with_noise(EXPERT_NAV, DEMO_NOISE, np.random.default_rng(k))
+    noisy_sets.append(flatten(rollout(NAV, demonstrator, 20, seed=demo_seed(k) + 50, expert=EXPERT_NAV),
+                              target="act"))  # what the noisy demonstrator did
+noise_models = train_many(noisy_sets, "nll", SEEDS)
 with torch.no_grad():
-    learned_std = model_noisy(torch.as_tensor(obs_n))[1].exp().numpy()  # (N, 2)
-median_std = np.median(learned_std, axis=0)
-print(f"demonstrator noise std {DEMO_NOISE}, learned std (median over the data) {median_std.round(3)}")
-assert np.all(np.abs(median_std / DEMO_NOISE - 1) < 0.15)
+    median_std = np.array([np.median(m(torch.as_tensor(o))[1].exp().numpy(), axis=0)
+                           for m, (o, _) in zip(noise_models, noisy_sets)])  # (5, 2)
+print(f"demonstrator noise std {DEMO_NOISE}; learned std (median over each seed's data):\n{median_std.round(3)}")
+assert np.all(np.abs(median_std / DEMO_NOISE - 1) < 0.25)
 
 # %% [markdown]
-# The learned $\sigma$ matches the demonstrator's noise in each dimension. With a deterministic
-# expert there is no noise to find: $\sigma_\theta$ then measures only how well the network fits
-# its data, and it shrinks towards its lower clamp $e^{-5} \approx 0.0067$ (we check this on the
-# policies of the next section).
+# On every seed the learned $\sigma$ matches the demonstrator's noise in each dimension within 25%.
+# It is not an unbiased estimate of the noise: it also absorbs the mean's own fitting error (so it
+# tends to sit above the noise), and the env clips the noisiest pushes (which pulls it below). With a deterministic expert there is
+# no noise to find: $\sigma_\theta$ then measures only how well the network fits its data, and it
+# shrinks (section 4 checks it).
 #
-# ## 3. Held-out loss and rollout success disagree
+# ## 4. Held-out loss and rollout success disagree
 #
-# The usual supervised-learning diagnostic is the loss on held-out data. For a policy the
-# held-out data are *other expert demonstrations*, so the held-out loss measures errors on the
-# expert's state distribution, averaged uniformly over all states. The rollout success rate
-# measures something else: whether the policy, acting on *its own* states, reaches and stops on
-# the goal. We train BC with both losses on 1 to 50 demonstrations and measure both quantities:
-# the held-out squared error of the mean action on 50 held-out demonstrations, and the success
-# rate over 200 held-out episodes with its 95% Wilson interval.
+# The usual diagnostic of supervised learning is the loss on held-out data. For a policy, held-out
+# data are *other expert demonstrations*: the held-out loss averages errors over the expert's
+# states, each weighted by how often the **expert** visits it. The success rate asks something
+# else: does the policy, acting on *its own* states, stop on the goal?
+#
+# We train BC with each loss on 2 to 50 demonstrations, 5 seeds each (each seed its own
+# demonstrations and initial weights), and measure per policy: the held-out squared error of the
+# mean action on 50 held-out demonstrations (the number you would monitor), the same error after
+# clipping to $[-1, 1]$ (what the env executes), and the success rate over 100 held-out episodes.
+# The held-out episodes are labelled by the expert as they run, so the same pass also gives the
+# error on **the learner's own states**, the quantity of section 2 that BC does not optimise.
 
 # %%
-def train_bc(demos, loss, seed=0, steps=STEPS):
-    """BC: a 2x64 Gaussian MLP, inputs standardised with the data's mean and std, Adam."""
-    obs, act = flatten(demos)  # the expert's labels
-    shift, scale = input_scaling(obs)
-    model = gaussian_mlp(obs.shape[1], act.shape[1], in_shift=shift, in_scale=scale, seed=seed)
-    fit(model, (obs, act), loss, steps=steps, seed=seed, progress=False)
-    return model
-
-
 held_out = rollout(NAV, EXPERT_NAV, 50, seed=HELD_OUT_SEED, expert=EXPERT_NAV)
 ho_obs, ho_act = flatten(held_out)
 near_goal = np.linalg.norm(ho_obs[:, 0:2] - ho_obs[:, 4:6], axis=1) < 0.3  # the last stretch
-in_transit = np.abs(ho_act).max(axis=1) > 0.99  # the expert pushes at full force
+full_force = np.abs(ho_act).max(axis=1) > 0.99  # in transit: the expert pushes at full force
+print(f"{len(ho_obs)} held-out states: {near_goal.mean():.0%} within 0.3 m of the goal, "
+      f"{full_force.mean():.0%} at full force")
 
 
-def held_out_errors(model):
-    """Squared error of the mean action on every held-out state, (N,)."""
+def mean_action(model, obs):
     with torch.no_grad():
-        mean, _ = model(torch.as_tensor(ho_obs))
-    return ((mean.numpy() - ho_act) ** 2).sum(axis=1)
+        return model(torch.as_tensor(obs))[0].numpy()
 
 
-N_DEMOS = [1, 2, 5, 10, 20, 50]
-sweep = {}  # (loss name, n_demos) -> dict of measurements
-for name, loss in (("MSE", mse_loss), ("NLL", nll_loss)):
+def measure(model, n_eval=100):
+    mean = mean_action(model, ho_obs)
+    raw = ((mean - ho_act) ** 2).sum(1)
+    executed = ((np.clip(mean, -1, 1) - ho_act) ** 2).sum(1)
+    episodes = rollout(NAV, model, n_eval, seed=EVAL_SEED, expert=EXPERT_NAV)
+    own_obs, own_labels = flatten(episodes)
+    own = ((np.clip(mean_action(model, own_obs), -1, 1) - own_labels) ** 2).sum(1)
+    return {"raw": raw.mean(), "executed": executed.mean(), "goal": executed[near_goal].mean(),
+            "transit": executed[full_force].mean(), "own": own.mean(), "success": summarize(episodes).success_rate,
+            "model": model}
+
+
+N_DEMOS = [2, 5, 10, 20, 50]
+datasets = [flatten(rollout(NAV, EXPERT_NAV, n, seed=demo_seed(k), expert=EXPERT_NAV)) for n in N_DEMOS for k in SEEDS]
+keys = [(n, k) for n in N_DEMOS for k in SEEDS]
+sweep = {}
+for loss in ("mse", "nll"):
+    for (n, k), model in zip(keys, train_many(datasets, loss, [k for _, k in keys])):
+        sweep[loss, n, k] = measure(model)
+
+
+def per_seed(loss, n, key):
+    return np.array([sweep[loss, n, k][key] for k in SEEDS])  # (5,)
+
+
+print(f"{'loss':4} {'demos':>5}  {'held-out err':>12} {'executed':>9} {'own states':>10}   success per seed")
+for loss in ("mse", "nll"):
     for n in N_DEMOS:
-        policy = train_bc(rollout(NAV, EXPERT_NAV, n, seed=0, expert=EXPERT_NAV), loss)
-        err = held_out_errors(policy)
-        sweep[name, n] = {"policy": policy, "err": err.mean(), "err_goal": err[near_goal].mean(),
-                          "err_transit": err[in_transit].mean(),
-                          "eval": evaluate(NAV, policy, N_EVAL, seed=EVAL_SEED)}
-
-print(f"{'loss':4} {'demos':>5} {'held-out MSE':>12} {'near goal':>10} {'in transit':>10}   success (95% CI)")
-for (name, n), r in sweep.items():
-    lo, hi = r["eval"].success_ci
-    print(f"{name:4} {n:5d} {r['err']:12.4f} {r['err_goal']:10.5f} {r['err_transit']:10.4f}   "
-          f"{100 * r['eval'].success_rate:5.1f}% ({100 * lo:.1f}-{100 * hi:.1f})")
+        print(f"{loss:4} {n:5d}  {per_seed(loss, n, 'raw').mean():12.4f} {per_seed(loss, n, 'executed').mean():9.4f} "
+              f"{per_seed(loss, n, 'own').mean():10.4f}   {np.round(100 * per_seed(loss, n, 'success')).astype(int)}")
 
 # %%
-fig, (ax_loss, ax_succ) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
-for name, color in (("MSE", "tab:blue"), ("NLL", "tab:orange")):
-    errs = [sweep[name, n]["err"] for n in N_DEMOS]
-    evals = [sweep[name, n]["eval"] for n in N_DEMOS]
-    rate = np.array([e.success_rate for e in evals])
-    ci = np.array([e.success_ci for e in evals]).T  # (2, len(N_DEMOS))
-    ax_loss.plot(N_DEMOS, errs, "o-", color=color, label=f"trained with {name}")
-    ax_succ.errorbar(N_DEMOS, 100 * rate, yerr=100 * np.abs(ci - rate), fmt="o-", color=color,
-                     capsize=3, label=f"trained with {name}")
-ax_loss.set(xscale="log", yscale="log", xlabel="number of demonstrations",
-            ylabel="held-out squared error of the mean action", title="held-out loss")
-ax_succ.set(xscale="log", xlabel="number of demonstrations", ylabel="success rate (%)",
-            title=f"rollout success, {N_EVAL} held-out episodes (95% CI)")
-for ax in (ax_loss, ax_succ):
+fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), constrained_layout=True)
+COLORS = {"mse": "tab:blue", "nll": "tab:orange"}
+for loss, color in COLORS.items():
+    for key, ax in (("raw", axes[0]), ("success", axes[1])):
+        values = np.array([per_seed(loss, n, key) for n in N_DEMOS])  # (n values, 5 seeds)
+        scale = 100 if key == "success" else 1
+        ax.plot(N_DEMOS, scale * values, color=color, alpha=0.35, lw=1)  # one line per seed
+        ax.plot(N_DEMOS, scale * values.mean(1), "o-", color=color, lw=2, label=f"trained with {loss.upper()}")
+    held, own = (np.array([per_seed(loss, n, key).mean() for n in N_DEMOS]) for key in ("executed", "own"))
+    axes[2].plot(N_DEMOS, held, "o-", color=color, label=f"{loss.upper()}: expert's states (held out)")
+    axes[2].plot(N_DEMOS, own, "s--", color=color, label=f"{loss.upper()}: the learner's own states")
+axes[0].set(yscale="log", ylabel="held-out squared error of the mean action", title="held-out loss (5 seeds)")
+axes[1].set(ylabel="success rate (%)", title="rollout success, 100 held-out episodes (5 seeds)")
+axes[2].set(yscale="log", ylabel="squared error of the executed action",
+            title="error where the expert goes vs where the learner goes")
+for ax in axes:
+    ax.set(xscale="log", xlabel="number of demonstrations")
     ax.set_xticks(N_DEMOS, [str(n) for n in N_DEMOS])
-    ax.legend()
+    ax.minorticks_off()
+    ax.legend(fontsize=8)
 plt.show()
 
 # %% [markdown]
-# Three disagreements, each checked below:
+# Thin lines are single seeds, thick lines their mean. Four observations, each asserted below on
+# **every one of the 5 seeds**:
 #
 # - **Success is a threshold, the loss is not.** Success goes from almost never (at most 10% with
-#   1 or 2 demonstrations) to almost always (at least 95% from 20 on). After that the held-out
-#   error of the MSE policy still falls by more than half from 20 to 50 demonstrations, which the
-#   success rate cannot show.
-# - **A lower held-out loss does not mean a better policy.** At 50 demonstrations the NLL
-#   policy's held-out error is more than three times the MSE policy's, and both succeed in at
-#   least 95% of the episodes.
-#   At 5 demonstrations the NLL policy succeeds far more often.
-# - **Why: the held-out loss weighs every state alike, success does not.** The NLL weighs each
-#   error by $1/\sigma_\theta^2(o)$. The expert is easiest to predict on the last stretch to the
-#   goal (within 0.3 m: small, smooth actions; both policies err least there), so the NLL
-#   concentrates its accuracy there, exactly where stopping on the goal is decided, and tolerates
-#   larger errors in transit, where the expert pushes at full force and a slightly wrong push
-#   changes little.
+#   2 demonstrations) to almost always (at least 95% from 20 on). From 20 to 50 demonstrations the
+#   MSE policy's held-out error still falls, by at least 1.5 times, which the success rate cannot
+#   show.
+# - **A lower held-out loss is not a better policy.** From 20 demonstrations on, the MSE policy has
+#   the lower held-out error on every seed, at least 1.5 times lower than the NLL policy trained on
+#   the same demonstrations from the same initial weights, and it is no better: both succeed in at
+#   least 95% of the episodes. (With fewer demonstrations the two losses differ by less than the
+#   spread between seeds, in error and in success alike; we claim no ranking there.)
+# - **Why: the held-out loss counts errors that do not matter and weighs states by the expert's
+#   visits.** Most of the NLL policy's held-out error lies *outside* $[-1, 1]$, which the env clips
+#   away. And the NLL weighs each error by $1/\sigma_\theta^2(o)$: the expert is easiest to predict
+#   on the last stretch to the goal (small, smooth actions), so the NLL concentrates its accuracy
+#   there, where stopping on the goal is decided, and tolerates larger errors in transit, where the
+#   expert pushes at full force and a slightly wrong push changes little.
+# - **BC's objective is not the one that matters.** With up to 10 demonstrations, the error on the
+#   learner's own states is larger than on the expert's held-out states: the learner drifts to
+#   states the demonstrations cover less well. That gap is the subject of unit 03.
+#
+# What this does not show: that the NLL is better than the MSE, or the other way round, for
+# control in general; or anything beyond this task, network and training budget.
 
 # %%
-mse_at, nll_at = (lambda k, n: sweep["MSE", n][k]), (lambda k, n: sweep["NLL", n][k])
-rate = {(name, n): sweep[name, n]["eval"].success_rate for name, n in sweep}
+def on_every_seed(condition) -> bool:
+    return bool(np.all(condition))
+
 
 # success is a threshold ...
-assert all(rate[name, n] <= 0.1 for name in ("MSE", "NLL") for n in (1, 2))
-assert all(rate[name, n] >= 0.95 for name in ("MSE", "NLL") for n in (20, 50))
+assert on_every_seed([per_seed(loss, 2, "success") <= 0.10 for loss in ("mse", "nll")])
+assert on_every_seed([per_seed(loss, n, "success") >= 0.95 for loss in ("mse", "nll") for n in (20, 50)])
 # ... the held-out loss keeps falling after success has saturated
-print(f"MSE policy: held-out error {mse_at('err', 20):.4f} at 20 demos, {mse_at('err', 50):.4f} at 50; "
-      f"success {100 * rate['MSE', 20]:.1f}% and {100 * rate['MSE', 50]:.1f}%")
-assert mse_at("err", 50) < 0.5 * mse_at("err", 20)
+fall = per_seed("mse", 20, "raw") / per_seed("mse", 50, "raw")
+print(f"MSE policies: held-out error falls {fall.min():.1f}x to {fall.max():.1f}x from 20 to 50 demos")
+assert on_every_seed(fall > 1.5)
 
 # a lower held-out loss is not a better policy
-print(f"50 demos: held-out error NLL {nll_at('err', 50):.4f} vs MSE {mse_at('err', 50):.4f}; "
-      f"success {100 * rate['NLL', 50]:.1f}% vs {100 * rate['MSE', 50]:.1f}%")
-assert nll_at("err", 50) > 3 * mse_at("err", 50) and rate["NLL", 50] >= rate["MSE", 50] - 0.02
-nll5, mse5 = sweep["NLL", 5]["eval"], sweep["MSE", 5]["eval"]
-print(f"5 demos: success NLL {nll5}\n          success MSE {mse5}")
-assert nll5.success_ci[0] > mse5.success_ci[1]  # the 95% intervals do not even overlap
+for n in (20, 50):
+    ratio = per_seed("nll", n, "raw") / per_seed("mse", n, "raw")
+    print(f"{n} demos: held-out error NLL / MSE = {ratio.min():.1f}x to {ratio.max():.1f}x")
+    assert on_every_seed(ratio > 1.5)
 
-# where the errors are
-assert all(sweep[name, n]["err_goal"] < 0.5 * sweep[name, n]["err"] for name in ("MSE", "NLL") for n in (5, 10, 20, 50))
-print(f"20 demos, near the goal: NLL {nll_at('err_goal', 20):.2e} vs MSE {mse_at('err_goal', 20):.2e}; "
-      f"in transit: NLL {nll_at('err_transit', 20):.3f} vs MSE {mse_at('err_transit', 20):.3f}")
-assert all(nll_at("err_goal", n) < mse_at("err_goal", n) for n in (5, 10, 20))
-assert all(nll_at("err_transit", n) > mse_at("err_transit", n) for n in (20, 50))
+# why: clipping, and where the errors are
+clipped_away = 1 - per_seed("nll", 50, "executed") / per_seed("nll", 50, "raw")
+print(f"50 demos: clipping to the action box removes {clipped_away.min():.0%} to {clipped_away.max():.0%} "
+      f"of the NLL policy's held-out error")
+assert on_every_seed(clipped_away > 0.5)
+for n in (10, 20):
+    goal = per_seed("nll", n, "goal") / per_seed("mse", n, "goal")
+    print(f"{n} demos, near the goal: executed error NLL / MSE = {goal.round(2)}")
+    assert on_every_seed(goal < 1)
+transit = per_seed("nll", 50, "transit") / per_seed("mse", 50, "transit")
+print(f"50 demos, in transit: executed error NLL / MSE = {transit.round(2)}")
+assert on_every_seed(transit > 1.5)
 
-# and the NLL policy's own sigma: near its lower clamp on the states it was trained on
-train_obs, _ = flatten(rollout(NAV, EXPERT_NAV, 20, seed=0), target="act")
-with torch.no_grad():
-    sigma_20 = np.median(sweep["NLL", 20]["policy"](torch.as_tensor(train_obs))[1].exp().numpy())
-print(f"NLL policy (20 demos): median learned std on its training states {sigma_20:.4f}")
-assert sigma_20 < 0.02
+# BC's objective is not the imitation objective
+for n in (2, 5, 10):
+    for loss in ("mse", "nll"):
+        assert on_every_seed(per_seed(loss, n, "own") > per_seed(loss, n, "executed"))
+shift = per_seed("nll", 5, "own") / per_seed("nll", 5, "executed")
+print(f"5 demos, NLL: error on the learner's own states / on the expert's = {shift.round(1)}")
+
+# and the learned sigma of a deterministic expert's BC policy: near its clamp e^-5 ~ 0.0067
+sigma = np.array([np.median(sweep["nll", 20, k]["model"](torch.as_tensor(ho_obs))[1].exp().detach().numpy())
+                  for k in SEEDS])
+print(f"NLL policies (20 demos): median learned std on held-out expert states {sigma.round(4)}")
+assert on_every_seed(sigma < 0.05)
 
 # %% [markdown]
-# The held-out loss is still useful (it tells a broken training run from a working one), but it
-# is the wrong yardstick for a policy: it is measured on the expert's states, weighs them
-# uniformly, and ignores that the policy's own mistakes take it to states the expert never
-# visited (unit 03 measures how those errors compound). Evaluate policies by rolling them out.
+# The held-out loss is still useful: it tells a broken training run from a working one. But it is
+# the wrong yardstick for a policy: it is measured on the expert's states, weighs them by the
+# expert's visits, counts errors the actuator never executes, and ignores that the policy's own
+# mistakes take it to states the expert never visited. Evaluate policies by rolling them out, over
+# seeds.
 #
-# ## 4. BC that works: CartNav from 20 demonstrations
+# ## 5. BC that works: CartNav from 20 demonstrations
 #
-# On CartNav the expert's demonstrations cover the states the learner visits well enough: with
-# 20 demonstrations BC with the NLL stops on the goal in nearly all of the 200 held-out episodes.
+# On CartNav the demonstrations cover the states the learner visits well enough: with 20
+# demonstrations (about 1300 labelled steps) BC with the NLL stops on the goal in at least 95% of
+# the 100 held-out episodes on every seed.
 
 # %%
-works = sweep["NLL", 20]
-print(f"20 demonstrations = {len(train_obs)} labelled steps")
-print("BC (NLL, 20 demonstrations):", works["eval"])
-assert works["eval"].success_rate >= 0.90
-ax = plot_cartnav(rollout(NAV, works["policy"], 20, seed=EVAL_SEED))
-ax.set_title("BC on 20 held-out episodes");
+works = [sweep["nll", 20, k] for k in SEEDS]
+print("BC (NLL, 20 demonstrations), success per seed:", [f"{100 * w['success']:.0f}%" for w in works])
+assert all(w["success"] >= 0.95 for w in works)
+ax = plot_cartnav(rollout(NAV, works[0]["model"], 20, seed=EVAL_SEED))
+ax.set_title("BC (seed 0) on 20 held-out episodes")
 plt.show()
 
 # %%
 # One held-out episode, as the cart drives it (press play).
-animate(NAV, works["policy"], seed=EVAL_SEED)
+animate(NAV, works[0]["model"], seed=EVAL_SEED, stride=3)
 
 # %% [markdown]
-# ## 5. BC that fails: a privileged teacher
+# ## 6. Observations are not states
 #
-# In many real settings the expert knows more than the learner will: a human demonstrator sees
-# the scene, a scripted controller reads the simulator's true state, while the learned policy
-# only gets a noisy sensor. Here the learner observes $o_t = s_t + \varepsilon_t$, with
-# $\varepsilon_t \sim \mathcal{N}(0, \operatorname{diag}(0.02, 0.05, 0.02, 0.05)^2)$ on the
-# cart-pole's position, velocity, angle and angular velocity, while the expert (an LQR) acts on
-# the true state $s_t$: **$o_t \neq s_t$**. BC learns $\pi_\theta(a^* \mid o)$ from pairs
-# $(o_t, a^*(s_t))$ recorded along the expert's episodes, 1,000 labels (two episodes of 500 steps).
+# Everything so far used $o_t = s_t$: the learner saw what the expert saw. In general a policy acts
+# on an **observation** $o_t$ drawn from a sensor $p(o_t \mid s_t)$: a camera image, a noisy reading.
+# The state is what makes the future independent of the past (the Markov property); an observation
+# need not be. Two consequences:
+#
+# - A *reactive* policy $\pi(a_t \mid o_t)$ may be worse than the best policy, which can use the
+#   whole **history** $o_0, \dots, o_t$ (a policy with memory: a recurrent network, or a filter
+#   that estimates $s_t$ from past observations).
+# - The demonstrator may see more than the learner will ("are the learner and teacher observations
+#   the same, $o_t \stackrel{?}{=} o^*_t$?" asks one of the decks). Then the label is a function of
+#   the state, $a^*_t = \pi^*(s_t)$, but **not necessarily a function of the observation**: the
+#   assumption "there is an $f$ with $a = f(o)$" that supervised learning of a policy rests on fails.
+#   A *privileged teacher* of this kind is common on purpose: a simulator's controller reads the true
+#   state, a human demonstrator sees the whole scene, and "Learning by Cheating" (Chen et al. 2019)
+#   trains a privileged driving agent on the simulator's map first, then uses it to teach a
+#   camera-only agent.
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(14, 2.8), constrained_layout=True)
+plot_trajectory_model(3, policy="observation", ax=axes[0])
+plot_trajectory_model(3, policy="history", ax=axes[1])
+plt.show()
+
+# %% [markdown]
+# ## 7. BC that fails: a privileged teacher
+#
+# The cart-pole `il_course/CartPole-v0`: a 1 kg cart on a track, a 1 m pole on a pivot, force up
+# to 10 N; an episode succeeds if the pole stays within 12 degrees and the cart within 2.4 m for 10 s
+# (500 steps). The expert is an LQR, $a^* = \mathrm{clip}(-K s)$, on the true state
+# $s = (x, \dot x, \theta, \dot\theta)$. The learner observes $o_t = s_t + \varepsilon_t$, with
+# $\varepsilon_t \sim \mathcal{N}(0, \Sigma_\varepsilon)$,
+# $\Sigma_\varepsilon = \operatorname{diag}(0.02, 0.05, 0.02, 0.05)^2$. BC learns from pairs
+# $(o_t, a^*_t)$ recorded along the expert's episodes: 1000 labels, as 20 demonstrations of 1 s
+# (50 steps) from random initial states. (Short demonstrations on purpose: from two long ones even
+# BC on *clean* observations balances only on some seeds, a coverage problem of the kind unit 03
+# is about, which would muddle this experiment.)
+#
+# Same network, same labels, same states; one set of demonstrations recorded with clean
+# observations, one with noisy ones; 5 seeds each; and 5 times as many noisy labels.
 
 # %%
 NOISE = {"obs_noise": (0.02, 0.05, 0.02, 0.05)}
+SIGMA_EPS = np.diag(np.array(NOISE["obs_noise"]) ** 2)
 EXPERT_POLE = expert_for(POLE)
+K = EXPERT_POLE.K[0]  # the expert's gain: a* = clip(-K s)
+N_POLE_EVAL = 50
 
-expert_pole = evaluate(POLE, EXPERT_POLE, N_EVAL, seed=EVAL_SEED, env_kwargs=NOISE)
+expert_pole = summarize(rollout(POLE, EXPERT_POLE, N_POLE_EVAL, seed=EVAL_SEED, env_kwargs=NOISE))
 print("LQR expert (true state), noisy env:", expert_pole)
-assert expert_pole.success_rate >= 0.99
+assert expert_pole.success_rate == 1.0
 
-clean_demos = rollout(POLE, EXPERT_POLE, 2, seed=0, expert=EXPERT_POLE)
-noisy_demos = rollout(POLE, EXPERT_POLE, 2, seed=0, expert=EXPERT_POLE, env_kwargs=NOISE)
-n_labels = sum(len(t) for t in noisy_demos)
-print(f"labels: {n_labels}")
-assert n_labels == 1000
 
-bc_clean = train_bc(clean_demos, nll_loss)
-bc_noisy = train_bc(noisy_demos, nll_loss)
-clean_eval = evaluate(POLE, bc_clean, N_EVAL, seed=EVAL_SEED)
-noisy_trajs = rollout(POLE, bc_noisy, N_EVAL, seed=EVAL_SEED, env_kwargs=NOISE)
-noisy_eval = summarize(noisy_trajs)
-print("BC, clean observations:", clean_eval)
-print("BC, noisy observations:", noisy_eval)
-assert clean_eval.success_rate >= 0.9
-assert noisy_eval.success_rate <= 0.2 and noisy_eval.lengths.mean() < 50
+def pole_demos(k, n_episodes=20, noisy=True):
+    return rollout(POLE, EXPERT_POLE, n_episodes, seed=demo_seed(k), expert=EXPERT_POLE, max_steps=50,
+                   env_kwargs=NOISE if noisy else {})
+
+
+clean_demos = [pole_demos(k, noisy=False) for k in SEEDS]
+noisy_demos = [pole_demos(k) for k in SEEDS]
+more_demos = [pole_demos(k, n_episodes=100) for k in SEEDS]
+print(f"labels: {sum(map(len, noisy_demos[0]))} per draw; 5x: {sum(map(len, more_demos[0]))}")
+assert sum(map(len, noisy_demos[0])) == 1000 and sum(map(len, more_demos[0])) == 5000
+
+groups = {"clean": clean_demos, "noisy": noisy_demos, "noisy, 5x labels": more_demos}
+pole_models = train_many([flatten(d) for g in groups.values() for d in g], "nll", [k for _ in groups for k in SEEDS])
+bc_pole = {name: pole_models[5 * i: 5 * i + 5] for i, name in enumerate(groups)}
+pole_runs = {name: [rollout(POLE, m, N_POLE_EVAL, seed=EVAL_SEED, env_kwargs=NOISE) for m in models]
+             for name, models in bc_pole.items()}
+pole_eval = {name: [summarize(r) for r in runs] for name, runs in pole_runs.items()}
+clean_in_clean_env = [summarize(rollout(POLE, m, N_POLE_EVAL, seed=EVAL_SEED)) for m in bc_pole["clean"]]
+print("BC trained on clean observations, clean env: success per seed",
+      [f"{100 * e.success_rate:.0f}%" for e in clean_in_clean_env])
+for name, evals in pole_eval.items():
+    print(f"BC trained on {name} observations, noisy env: success per seed "
+          f"{[f'{100 * e.success_rate:.0f}%' for e in evals]}, mean episode length "
+          f"{[round(e.lengths.mean()) for e in evals]} steps")
+assert all(e.success_rate >= 0.9 for e in clean_in_clean_env + pole_eval["clean"])
+assert all(e.success_rate <= 0.1 and e.lengths.mean() < 150 for e in pole_eval["noisy"] + pole_eval["noisy, 5x labels"])
 
 fig, axes = plt.subplots(2, 2, figsize=(11, 4), sharex=True, constrained_layout=True)
-plot_cartpole(noisy_demos, axes=axes[:, 0])
-plot_cartpole(noisy_trajs[:20], axes=axes[:, 1])
-axes[0, 0].set_title("expert demonstrations (true states)")
-axes[0, 1].set_title("BC from noisy observations, 20 held-out episodes")
+plot_cartpole(noisy_demos[0], axes=axes[:, 0])
+plot_cartpole(pole_runs["noisy"][0][:20], axes=axes[:, 1])
+axes[0, 0].set_title("the expert's 20 demonstrations (true states)")
+axes[0, 1].set_title("BC from noisy observations (seed 0), 20 held-out episodes")
 plt.show()
 
 # %%
-# The first held-out episode of the BC policy that learned from noisy observations.
-animate(POLE, bc_noisy, seed=EVAL_SEED, env_kwargs=NOISE, stride=1)
+# The first held-out episode of the BC policy that learned from noisy observations (seed 0).
+animate(POLE, bc_pole["noisy"][0], seed=EVAL_SEED, env_kwargs=NOISE, stride=2)
 
 # %% [markdown]
-# Same network, same number of labels, same states: from clean observations BC balances the pole,
-# from noisy ones it drops it within a second (50 steps). Is the noisy observation simply too poor to
-# balance with? No: the policy learned from clean observations, *deployed with the same noise*,
-# still balances.
+# From clean observations BC balances the pole on every seed, and that policy *still balances when
+# it is deployed with the noisy sensor*: a good policy of the noisy observation exists. From noisy
+# observations, with the same states and labels, BC drops the pole within a few seconds on every
+# seed, and five times more labels of the same kind change nothing.
+#
+# ### Why: errors in the variables
+#
+# BC regresses the label on the observation. Its best possible fit is the conditional mean
+# $\mathbb{E}[a^* \mid o]$ **under the distribution the data came from**. With a linear expert
+# ($a^* = \beta^\top s$, $\beta = -K$, ignoring the rarely active clip), states with covariance
+# $\Sigma_s$ along the demonstrations and independent noise, least squares on $o = s + \varepsilon$
+# converges to
+#
+# $$\beta_{LS} = (\Sigma_s + \Sigma_\varepsilon)^{-1} \Sigma_s \, \beta,$$
+#
+# the multivariate form of *regression dilution* (errors-in-variables). In one dimension it reads
+# $\beta \operatorname{Var}(s) / (\operatorname{Var}(s) + \operatorname{Var}(\varepsilon))$: a
+# shrunken gain of the right sign. In four dimensions the shrinkage mixes the coordinates, and gains
+# can change sign. The expert brings the pole to rest within about a second, so along its
+# demonstrations the state varies by about as much as the noise or less (printed below), and the
+# shrinkage is severe.
+#
+# Check it on 10 draws of 1000 noisy labels: fit least squares, compare with the multivariate
+# prediction (computed from the true states' covariance, which only we, not the learner, can see)
+# and with the scalar one.
 
 # %%
-clean_policy_noisy_env = evaluate(POLE, bc_clean, N_EVAL, seed=EVAL_SEED, env_kwargs=NOISE)
-print("BC trained on clean observations, deployed with noisy ones:", clean_policy_noisy_env)
-assert clean_policy_noisy_env.success_rate >= 0.9
+def least_squares(x, y):
+    """(gain (d,), intercept) of y ~ gain . x + intercept."""
+    coef = np.linalg.lstsq(np.c_[x, np.ones(len(x))], y, rcond=None)[0]
+    return coef[:-1], coef[-1]
+
+
+class LinearPolicy:
+    """act = gain . obs + intercept, batched: obs (N, 4) -> act (N, 1)."""
+
+    def __init__(self, gain, intercept):
+        self.gain, self.intercept = np.asarray(gain, np.float64), float(intercept)
+
+    def __call__(self, obs):
+        return (np.asarray(obs) @ self.gain + self.intercept)[:, None].astype(np.float32)
+
+
+draw_demos = noisy_demos + [pole_demos(k + len(SEEDS)) for k in SEEDS]  # the first 5 are the ones BC used
+beta = -K
+fits = []
+for demos_k in draw_demos:
+    obs_k, act_k = flatten(demos_k)
+    states_k = np.concatenate([t.state[:-1] for t in demos_k])
+    sigma_s = np.cov(states_k.T, bias=True)
+    gain_ls, _ = least_squares(obs_k, act_k[:, 0])
+    fits.append({"obs": obs_k, "act": act_k[:, 0], "states": states_k, "sigma_s": sigma_s, "ls": gain_ls,
+                 "multivariate": np.linalg.solve(sigma_s + SIGMA_EPS, sigma_s @ beta),
+                 "scalar": beta * np.diag(sigma_s) / (np.diag(sigma_s) + np.diag(SIGMA_EPS))})
+np.set_printoptions(precision=2, suppress=True)
+print(f"the expert's gain beta = -K = {beta}")
+print(f"state std along the demos (draw 0) {np.sqrt(np.diag(fits[0]['sigma_s']))}, noise std {NOISE['obs_noise']}")
+for k in (0, 1):
+    print(f"draw {k}: least squares {fits[k]['ls']}, multivariate prediction {fits[k]['multivariate']}, "
+          f"scalar prediction {fits[k]['scalar']}")
+error = np.array([np.abs(f["ls"] - f["multivariate"]) / np.abs(beta) for f in fits])  # (10, 4)
+wrong_sign = np.array([(np.sign(f["ls"]) != np.sign(beta)).sum() for f in fits])
+print(f"over 10 draws: |least squares - multivariate prediction| / |beta| at most {error.max(0)} per gain; "
+      f"gains of the wrong sign per draw {wrong_sign}")
+assert error.max() < 0.1  # the multivariate formula predicts every fitted gain
+assert all((np.sign(f["scalar"]) == np.sign(beta)).all() for f in fits)  # the scalar formula: never a flip
+assert (wrong_sign >= 1).all() and np.median(wrong_sign) == 3
+assert all(abs(f["ls"][2]) < 0.2 * abs(beta[2]) for f in fits)  # the angle gain shrinks more than 5x
 
 # %% [markdown]
-# A good policy of the noisy observation exists; BC cannot find it from these data. The expert
-# balances so well that its states hardly move: the spread of the true angle along the
-# demonstrations is well *below* the observation noise. The demonstrations then
-# say almost nothing about how the action depends on the angle. Regressing the labels on the
-# noisy observations attenuates the dependence ("regression dilution"): for a scalar
-# $a^* = -k s$ observed through $o = s + \varepsilon$, the least-squares slope is
-# $-k \operatorname{Var}(s) / (\operatorname{Var}(s) + \operatorname{Var}(\varepsilon))$. A linear
-# least-squares fit shows the collapse of the gain directly.
+# The multivariate formula predicts each fitted gain to within a tenth of the expert's gain, on every
+# draw, sign flips included (typically 3 of the 4 gains have the wrong sign, at least one on every
+# draw, and the angle gain shrinks more than 5x); the scalar formula cannot (it never flips a sign). Least squares is not
+# the network BC trained, but it is the same regression, and the network's failure has the same
+# cause: the target it fits is the shrunken $\mathbb{E}[a^* \mid o]$.
+#
+# ### Not covariate shift: a shift of $p(a^* \mid o)$
+#
+# Covariate shift means that the *inputs* change between training and deployment while the
+# input-to-label relation $p(a^* \mid o)$ stays the same; the learner then fails where its data
+# were thin. Here the relation itself differs. For Gaussian states the posterior mean
+# $\mathbb{E}[s \mid o]$ shrinks the observation towards the mean of the **state distribution the
+# data came from**, so
+#
+# $$\mathbb{E}_{d_{\pi^*}}[a^* \mid o] = -K\, \mathbb{E}_{d_{\pi^*}}[s \mid o] \;\neq\;
+#   -K\, \mathbb{E}_{d_{\pi_\theta}}[s \mid o] = \mathbb{E}_{d_{\pi_\theta}}[a^* \mid o]:$$
+#
+# along the expert's narrow distribution a large observed angle is mostly noise, along the learner's
+# wide one it is mostly real. The figure shows the expert's labels against the observed angle, on the
+# demonstrations and on the states the BC learner itself visits (labelled by the expert as it ran).
 
 # %%
-obs_p, act_p = flatten(noisy_demos)
-states_p = np.concatenate([t.state[:-1] for t in noisy_demos])  # the true states (N, 4)
-spread = states_p.std(axis=0)
-print(f"spread of the true state along the demos: {spread.round(4)}; observation noise: {NOISE['obs_noise']}")
-assert spread[2] < 0.5 * NOISE["obs_noise"][2]  # the angle moves less than half the noise
+learner_obs, learner_labels = flatten(rollout(POLE, bc_pole["noisy"][0], N_POLE_EVAL, seed=EVAL_SEED,
+                                              expert=EXPERT_POLE, env_kwargs=NOISE))
+unclipped = np.abs(learner_labels[:, 0]) < 1
+slope_demos = least_squares(fits[0]["obs"][:, 2:3], fits[0]["act"])[0][0]
+slope_learner = least_squares(learner_obs[unclipped, 2:3], learner_labels[unclipped, 0])[0][0]
+slope_bc = least_squares(fits[0]["obs"][:, 2:3], mean_action(bc_pole["noisy"][0], fits[0]["obs"])[:, 0])[0][0]
 
-X = np.c_[obs_p, np.ones(len(obs_p))]
-coef = np.linalg.lstsq(X, act_p[:, 0], rcond=None)[0]
-gain_ls, gain_expert = -coef[:4], EXPERT_POLE.K[0]
-print(f"expert gain K = {gain_expert.round(2)}; least squares on noisy observations: {gain_ls.round(2)}")
-assert abs(gain_ls[2]) < 0.1 * abs(gain_expert[2])  # the angle gain collapses by over 10x
-
-learner_states = np.concatenate([t.state[:-1] for t in noisy_trajs])
-print(f"spread of the true angle: demos {spread[2]:.4f} rad, BC learner's own episodes "
-      f"{learner_states[:, 2].std():.4f} rad")
-assert learner_states[:, 2].std() > 5 * spread[2]
+fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
+ax.scatter(np.degrees(learner_obs[:, 2]), learner_labels[:, 0], s=4, alpha=0.3, color="tab:orange",
+           label="the learner's own states (BC, seed 0)")
+ax.scatter(np.degrees(fits[0]["obs"][:, 2]), fits[0]["act"], s=4, alpha=0.5, color="tab:blue",
+           label="the expert's demonstrations")
+grid = np.linspace(-12, 12, 50)
+ax.plot(grid, slope_learner * np.radians(grid), color="tab:orange", lw=2,
+        label=f"best line on the learner's states: slope {slope_learner:.1f} per rad")
+ax.plot(grid, slope_demos * np.radians(grid), color="tab:blue", lw=2,
+        label=f"best line on the demonstrations: slope {slope_demos:.1f} per rad")
+ax.plot(grid, slope_bc * np.radians(grid), color="k", ls=":", lw=2, label=f"BC's policy: slope {slope_bc:.1f} per rad")
+ax.plot(grid, np.clip(beta[2] * np.radians(grid), -1, 1), color="0.5", ls="--",
+        label=f"the expert's angle gain: {beta[2]:.1f} per rad")
+ax.set(xlabel="observed pole angle $o_\\theta$ (deg)", ylabel="expert's label $a^*$ (force / 10 N)",
+       ylim=(-1.1, 1.1), title="the same observation, a different label: $p(a^* \\mid o)$ shifts")
+ax.legend(fontsize=8, loc="upper left")
+plt.show()
+print(f"slope of the label on the observed angle: demos {slope_demos:.2f}, learner's states {slope_learner:.2f}, "
+      f"BC's policy {slope_bc:.2f}; the expert's angle gain {beta[2]:.2f}")
+assert abs(slope_demos) < 0.2 * abs(slope_learner)
+assert abs(slope_learner - beta[2]) < 0.3 * abs(beta[2])
 
 # %% [markdown]
-# More demonstrations of the same kind do not help: they repeat the same narrow, noise-dominated
-# states. Five times as many labels:
+# Its **signature** differs from that of compounding errors (unit 03), and each part is measured:
+#
+# - *small error on the expert's own states*: on held-out expert demonstrations the BC networks
+#   err less than the labels vary, and about as little as the best linear fit of the noisy
+#   observation (within 1.5 times its error), yet
+# - *large error on the learner's own states*, many times larger;
+# - *no gain from more data of the same kind* (a bias, not a variance: shown above with 5x labels);
+# - *failure at once*: within a couple of seconds, not after a long drift.
 
 # %%
-more_demos = rollout(POLE, EXPERT_POLE, 10, seed=0, expert=EXPERT_POLE, env_kwargs=NOISE)
-more_eval = evaluate(POLE, train_bc(more_demos, nll_loss), N_EVAL, seed=EVAL_SEED, env_kwargs=NOISE)
-print(f"BC, noisy observations, {sum(len(t) for t in more_demos)} labels:", more_eval)
-assert sum(len(t) for t in more_demos) == 5 * n_labels and more_eval.success_rate <= 0.2
+held_obs, held_labels = flatten(pole_demos(50))  # another draw, never trained on
+on_expert = np.array([((mean_action(m, held_obs) - held_labels) ** 2).mean() for m in bc_pole["noisy"]])
+best_linear = []  # the best linear function of the noisy observation, fitted on each seed's own demos
+for f in fits[:5]:
+    gain, intercept = least_squares(f["obs"], f["act"])
+    best_linear.append(((held_obs @ gain + intercept - held_labels[:, 0]) ** 2).mean())
+on_learner = []
+for m in bc_pole["noisy"]:
+    o_l, a_l = flatten(rollout(POLE, m, 20, seed=EVAL_SEED, expert=EXPERT_POLE, env_kwargs=NOISE))
+    on_learner.append(((np.clip(mean_action(m, o_l), -1, 1) - a_l) ** 2).mean())
+on_expert, best_linear, on_learner = np.array(on_expert), np.array(best_linear), np.array(on_learner)
+print(f"noisy BC, squared error per seed on held-out expert states: {np.array2string(on_expert, precision=5)} "
+      f"(least squares: {np.array2string(best_linear, precision=5)}; variance of the labels {held_labels.var():.5f})")
+print(f"                 on the learner's own states: {on_learner.round(3)}")
+assert on_every_seed(on_expert < 1.5 * best_linear) and on_every_seed(on_expert < held_labels.var())
+assert on_every_seed(on_learner > 10 * on_expert)
+print(f"mean episode length (noisy BC, 5x labels): {[round(e.lengths.mean()) for e in pole_eval['noisy, 5x labels']]} "
+      f"of 500 steps")
 
 # %% [markdown]
-# What would help are labels at the states where the *learner* goes: there the pole
-# swings far (the last line above), the true state's spread dwarfs the noise, and the dependence
-# of the expert's action on the angle is plain to see. Asking the expert to label the learner's
-# own states is exactly **DAgger** (unit 04); injecting noise into the demonstrations so that
-# they spread out is **DART** (unit 05).
+# ### Controls: the information is in the data, but thin
+#
+# Is the failure a property of the *labels* or of the *regression on noisy inputs*? Three controls on
+# the same 10 draws of 1000 labels, each deployed on the noisy sensor:
+#
+# 1. least squares of the labels on the **true states** (privileged, only we can run it): it
+#    recovers $\beta$ and balances;
+# 2. undoing the dilution with the true state covariance,
+#    $\hat\beta = \Sigma_s^{-1} (\Sigma_s + \Sigma_\varepsilon) \beta_{LS}$ (privileged too);
+# 3. the same correction with only what the learner has: the observations' covariance
+#    $\Sigma_o = \Sigma_s + \Sigma_\varepsilon$ and the known noise,
+#    $\hat\beta = (\Sigma_o - \Sigma_\varepsilon)^{-1} \Sigma_o \beta_{LS}$.
+
+# %%
+def balances(gain, intercept, n=10) -> float:
+    return summarize(rollout(POLE, LinearPolicy(gain, intercept), n, seed=EVAL_SEED, env_kwargs=NOISE)).success_rate
+
+
+controls = {"least squares on noisy obs": [], "least squares on true states": [], "undo with true Sigma_s": [],
+            "undo with Sigma_o - Sigma_eps": []}
+not_definite = 0
+for f in fits:
+    mean_o, mean_a = f["obs"].mean(0), f["act"].mean()
+    sigma_o = np.cov(f["obs"].T, bias=True)
+    not_definite += np.linalg.eigvalsh(sigma_o - SIGMA_EPS).min() <= 0
+    gains = {"least squares on noisy obs": f["ls"],
+             "least squares on true states": least_squares(f["states"], f["act"])[0],
+             "undo with true Sigma_s": np.linalg.solve(f["sigma_s"], (f["sigma_s"] + SIGMA_EPS) @ f["ls"]),
+             "undo with Sigma_o - Sigma_eps": np.linalg.solve(sigma_o - SIGMA_EPS, sigma_o @ f["ls"])}
+    for name, gain in gains.items():
+        controls[name].append(balances(gain, mean_a - mean_o @ gain))
+for name, rates in controls.items():
+    print(f"{name:30s} balances (>= 90% of 10 episodes) on {sum(r >= 0.9 for r in rates):2d} of 10 draws")
+print(f"Sigma_o - Sigma_eps is not even positive definite on {not_definite} of 10 draws")
+ok = {name: sum(r >= 0.9 for r in rates) for name, rates in controls.items()}
+assert ok["least squares on noisy obs"] == 0 and ok["least squares on true states"] == 10
+assert ok["undo with true Sigma_s"] >= 7 and 2 <= ok["undo with Sigma_o - Sigma_eps"] <= 9
+
+# %% [markdown]
+# The labels are fine: regressed on the true states they give the expert's gain on every draw.
+# Undoing the dilution with the true state covariance recovers a balancing gain on most draws, which
+# confirms the diagnosis. The learner's own version of that correction works on some draws and not
+# on others: the demonstrations *do* determine the gain (the corrected estimator is consistent), but
+# 1000 labels of a pole held almost still determine $\Sigma_s = \Sigma_o - \Sigma_\varepsilon$ so
+# poorly that the estimate is sometimes not even a covariance. A source deck's claim that the data
+# "say almost nothing" is too strong; that they say it reliably is too strong as well. The exercise
+# asks you to make the correction reliable with half the labels, by choosing which demonstrations
+# to record.
+#
+# This repair needs a linear expert and a known noise covariance. In general (a nonlinear expert, a
+# camera) neither holds, and the remedy is to collect labels where the learner goes: on the
+# learner's own states the angle varies far more than the noise and $p(a^* \mid o)$ is the one the
+# learner needs. Asking the privileged expert to label the learner's states is **DAgger** (unit 04),
+# and it is what Learning by Cheating does: its privileged agent labels the states the camera agent
+# visits, on-policy; its ablation reports that this on-policy supervision is what raises the success
+# rate most. Unit 04 runs DAgger on this cart-pole and on the compounding errors of unit 03.
+#
+# ## 8. When is BC the right tool?
+#
+# BC is simple, needs no model of the world and no access to the expert beyond the recordings, and
+# can use any supervised learner. It works well when one-step mistakes are not catastrophic and the
+# policy can recover from them, when the behaviour is reactive, and when the demonstrations cover
+# the states the learner will reach (CartNav). It fails when small deviations lead to states the
+# demonstrations never show (unit 03), when the expert acts on information the learner lacks
+# (section 7), and when the demonstrated behaviour has several modes that an average destroys
+# (unit 07).
+#
+# The first driving networks knew this. ALVINN (Pomerleau, 1989) learned to steer from a camera by
+# BC, and was trained on synthetically shifted road images labelled with the steering that would
+# bring the vehicle back; NVIDIA's end-to-end driving network (Bojarski et al., 2016) recorded with
+# a left and a right camera besides the centre one, labelling their images with a steering
+# correction towards the lane centre. Both *augment the demonstrations with recoveries*, so the
+# training distribution covers states slightly off the expert's path. That addresses covariate
+# shift (unit 03, and DART in unit 05); it would not help the noisy cart-pole, whose problem is the
+# label's relation to the observation, not where the data were collected.
 #
 # ## Summary
 #
-# - BC is maximum likelihood of the expert's actions: supervised learning, no dynamics needed.
+# - BC is maximum likelihood of the expert's actions, an expected KL under the **expert's** state
+#   distribution: supervised learning, no dynamics needed. What matters is the loss under the
+#   **learner's** distribution, and BC does not optimise it.
 # - The Gaussian NLL with a fixed $\sigma$ is the MSE up to scale and constant; a learned
-#   $\sigma_\theta(o)$ models how much the demonstrator's action varies, and weighs errors by
-#   $1/\sigma^2$.
-# - The held-out loss is measured on the expert's states and weighs them uniformly; success
-#   depends on the learner's own states and on a few critical ones. They can rank policies
-#   differently: evaluate by rollouts, with intervals.
-# - BC works when the demonstrations cover what the learner needs (CartNav); it fails when the
-#   teacher is privileged and the demonstrations carry too little signal at the learner's
-#   observations (the noisy cart-pole).
+#   $\sigma_\theta(o)$ recovers the demonstrator's action noise and weighs errors by $1/\sigma^2$.
+# - The held-out loss is measured on the expert's states, weighted by the expert's visits, and
+#   counts errors the actuator clips away; success depends on the learner's own states and on a few
+#   critical ones. Over 5 seeds they rank policies differently: evaluate by rollouts, over seeds.
+# - BC works when the demonstrations cover what the learner needs (CartNav). It fails under a
+#   privileged teacher (the noisy cart-pole) by errors-in-variables: the regression target
+#   $\mathbb{E}[a^* \mid o]$ is shrunk towards the expert's narrow state distribution, so
+#   $p(a^* \mid o)$ differs between the expert's states and the learner's. Its signature: small
+#   error on the expert's states, no gain from more data, failure at once. It is not covariate
+#   shift, which unit 03 shows; DAgger (unit 04) fixes both.

@@ -1,49 +1,54 @@
 # %% [markdown]
-# # Exercise 01: trajectory likelihoods and behavior cloning by counting
+# # Exercise 01: trajectory likelihoods, and behavior cloning derived
 #
 # A demonstration is a trajectory $\xi = (s_0, a_0, s_1, a_1, \dots, a_{T-1}, s_T)$. Under a policy
 # $\pi$ in an MDP with initial distribution $p_0$ and dynamics $P$ its probability is
 #
 # $$p_\pi(\xi) = p_0(s_0) \prod_{t=0}^{T-1} \pi_t(a_t \mid s_t)\, P(s_{t+1} \mid s_t, a_t).$$
 #
-# You implement three functions:
+# You implement four functions; the last two rest on short derivations that you do first:
 #
-# 1. `trajectory_log_likelihood`: $\log p_\pi(\xi)$, everything included;
-# 2. `policy_log_likelihood`: only the part that depends on the policy, $\sum_t \log \pi_t(a_t \mid s_t)$;
-# 3. `bc_counting`: tabular behavior cloning, the policy that maximises the likelihood of the
-#    demonstrations, found by counting.
+# 1. `trajectory_log_likelihood`: $\log p_\pi(\xi)$ of one trajectory or a batch, everything included;
+# 2. `bc_counting`: tabular behavior cloning, the maximum-likelihood policy, by counting;
+# 3. `bc_expected_kl`: the objective BC minimises, written as an expected KL divergence under the
+#    demonstrations' state distribution (derive the decomposition first);
+# 4. `softmax_log_likelihood_gradient`: the log-likelihood of a softmax policy and its gradient in
+#    closed form (derive it first), the route a neural policy takes to the same answer.
 #
 # **Conventions** (the same as `il_course.mdp`, see the lecture):
 #
 # | name | shape | meaning |
 # |---|---|---|
-# | `mdp.P` | `(S, A, S)` | `P[s, a, s2]` $= P(s_2 \mid s, a)$ |
+# | `mdp.P` | `(S, A, S)` | `P[s, a, s_next]` $= P(s' \mid s, a)$ |
 # | `mdp.p0` | `(S,)` | $p_0(s)$ |
 # | `mdp.horizon` | int | $T$, the number of actions |
 # | `policy` | `(S, A)` | stationary: `policy[s, a]` $= \pi(a \mid s)$ |
 # | `policy` | `(T, S, A)` | time-indexed: `policy[t, s, a]` $= \pi_t(a \mid s)$ |
-# | `states` | `(T+1,)` or `(n, T+1)` int | one trajectory, or a batch of `n` |
+# | `states` | `(T+1,)` or `(n, T+1)` int | one trajectory, or a batch of `n` (`n = 1` is a batch too) |
 # | `actions` | `(T,)` or `(n, T)` int | |
 #
-# Work in log space: a product of a few hundred probabilities underflows to `0.0`. An impossible
-# trajectory has log-likelihood `-inf`; compute it without warnings (`np.log(0.0)` warns: use
-# `with np.errstate(divide="ignore"):`). The autograder counts a test cell that prints a warning
-# as failed. Use numpy, no Python loop over trajectories.
+# Work in log space: a product of a few hundred probabilities underflows to `0.0`. numpy's
+# fancy indexing makes a Python loop over trajectories unnecessary (loops are correct too, only
+# slower). Warnings: `trajectory_log_likelihood` must return `-inf` for impossible trajectories
+# **without a warning** (that is part of its specification, and its test says so); for every other
+# function a warning costs nothing.
 #
-# Check your work: run every cell; each test cell that finishes without an error has passed. Some
-# tests are hidden and run only when the notebook is graded (`python -m il_course grade
-# 01_trajectory_likelihoods.ipynb`), on other MDPs and seeds: solve the problem, not the examples.
+# Check your work: run every cell; a test cell that finishes without an error has passed. Some tests
+# are hidden and run only when the notebook is graded, on other MDPs and seeds: solve the problem,
+# not the examples. To grade the notebook as the autograder will, hidden tests included, save it and
+# run `make check NB=exercises/01_trajectory_likelihoods/01_trajectory_likelihoods.ipynb` in a
+# terminal in the course folder, or use the cell at the very end (in JupyterLab's terminal plain
+# `python` may not be the course's environment; those two always are).
 
 # %% locked id=setup
 import math
-import warnings
 
 import numpy as np
 
 import il_course  # noqa: F401  (binds the test helpers before any answer runs)
 from il_course import mdp as M
-from il_course.checks import (assert_close, assert_finite, assert_probability_vectors, assert_scalar,
-                              assert_shape)
+from il_course.checks import (assert_close, assert_dtype, assert_finite, assert_no_warnings,
+                              assert_probability_vectors, assert_shape, quietly)
 
 
 def trajectory_index(states, actions, n_states, n_actions):
@@ -74,8 +79,11 @@ tiny_pi = np.array([[0.6, 0.4],
 # $$\log p_\pi(\xi) = \log p_0(s_0) + \sum_{t=0}^{T-1} \Big[\log \pi_t(a_t \mid s_t) + \log P(s_{t+1} \mid s_t, a_t)\Big]$$
 #
 # Accept a stationary `(S, A)` policy (then $\pi_t = \pi$ for every $t$) and a time-indexed
-# `(T, S, A)` one. Hint: fancy indexing `policy[t, states[..., :-1], actions]` picks
-# $\pi_t(a_t \mid s_t)$ for every step of every trajectory at once.
+# `(T, S, A)` one; one trajectory (result of shape `()`) or a batch (shape `(n,)`, also for
+# `n = 1`). An impossible trajectory has log-likelihood `-inf`, computed without a warning:
+# `np.log(0.0)` warns "divide by zero", so wrap the logs in `with np.errstate(divide="ignore"):`.
+# Hint: fancy indexing `policy[t, states[..., :-1], actions]` picks $\pi_t(a_t \mid s_t)$ for every
+# step of every trajectory at once.
 
 # %% solution id=trajectory_log_likelihood
 def trajectory_log_likelihood(mdp, policy, states, actions):
@@ -88,8 +96,8 @@ def trajectory_log_likelihood(mdp, policy, states, actions):
         actions: (T,) or (n, T) int.
 
     Returns:
-        float64 of shape () for one trajectory, (n,) for a batch; -inf where p_pi(xi) = 0
-        (without a warning).
+        float64 of shape () for one trajectory, (n,) for a batch (n = 1 included); -inf where
+        p_pi(xi) = 0, computed without any warning.
     """
     ### BEGIN SOLUTION
     states, actions, policy = np.asarray(states), np.asarray(actions), np.asarray(policy)
@@ -110,15 +118,23 @@ def trajectory_log_likelihood(mdp, policy, states, actions):
 trajectory_log_likelihood(tiny, tiny_pi, np.array([1, 0, 1]), np.array([0, 1]))
 
 # %% tests id=test_trajectory_log_likelihood_hand_example points=2
-# By hand: p0(1) pi(0|1) P(0|1,0) pi(1|0) P(1|0,1) = 0.7 * 0.25 * 0.5 * 0.4 * 0.8
-expected = math.log(0.7) + math.log(0.25) + math.log(0.5) + math.log(0.4) + math.log(0.8)
-got = trajectory_log_likelihood(tiny, tiny_pi, np.array([1, 0, 1]), np.array([0, 1]))
-assert_scalar(got, name="log-likelihood of one trajectory")
-assert_close(got, expected, name="trajectory_log_likelihood(tiny, tiny_pi, [1, 0, 1], [0, 1])")
-# A batch of trajectories (n, T+1), (n, T) gives one log-likelihood each, shape (n,).
-batch = trajectory_log_likelihood(tiny, tiny_pi, np.array([[1, 0, 1], [0, 0, 0]]), np.array([[0, 1], [0, 0]]))
+# By hand: p0(1) pi(0|1) P(0|1,0) pi(1|0) P(1|0,1) = 0.7 * 0.25 * 0.5 * 0.4 * 0.8 = 0.028 exactly.
+# One trajectory gives shape (), float64; a batch of 2 gives (2,); a batch of ONE gives (1,).
+expected = math.log(0.7 * 0.25 * 0.5 * 0.4 * 0.8)
+got = quietly(trajectory_log_likelihood, tiny, tiny_pi, np.array([1, 0, 1]), np.array([0, 1]))
+assert_shape(got, (), name="log-likelihood of one trajectory (a 0-d array or a float)")
+assert_dtype(got, "float64", name="log-likelihood of one trajectory")
+assert_close(got, expected, rtol=1e-12, name="trajectory_log_likelihood(tiny, tiny_pi, [1, 0, 1], [0, 1])")
+batch = quietly(trajectory_log_likelihood, tiny, tiny_pi, np.array([[1, 0, 1], [0, 0, 0]]), np.array([[0, 1], [0, 0]]))
 assert_shape(batch, (2,), name="log-likelihoods of a batch of 2 trajectories")
-assert_close(batch, [expected, math.log(0.3) + 2 * math.log(0.6) + 2 * math.log(0.9)], name="batch")
+assert_close(batch, [expected, math.log(0.3 * 0.6 * 0.9 * 0.6 * 0.9)], rtol=1e-12, name="batch")
+one = quietly(trajectory_log_likelihood, tiny, tiny_pi, np.array([[1, 0, 1]]), np.array([[0, 1]]))
+assert_shape(one, (1,), name="log-likelihoods of a batch of ONE trajectory, states (1, T+1)")
+assert_close(one, [expected], rtol=1e-12, name="batch of one")
+# a time-indexed policy (T, S, A): pi_0 = tiny_pi, pi_1 = its rows swapped
+tiny_pi_t = np.stack([tiny_pi, tiny_pi[::-1]])
+got_t = quietly(trajectory_log_likelihood, tiny, tiny_pi_t, np.array([1, 0, 1]), np.array([0, 1]))
+assert_close(got_t, math.log(0.7 * 0.25 * 0.5 * 0.75 * 0.8), rtol=1e-12, name="time-indexed: pi_1(1 | 0) = 0.75")
 ### BEGIN HIDDEN TESTS
 def _oracle(mdp, pi, states, actions):  # log p(xi) one term at a time, in plain Python
     pi_t = pi if pi.ndim == 3 else np.broadcast_to(pi, (mdp.horizon,) + pi.shape)
@@ -133,22 +149,27 @@ for _seed, (_S, _A, _T) in [(101, (4, 3, 5)), (102, (6, 2, 8))]:
     _mdp = M.random_mdp(_S, _A, horizon=_T, rng=_rng)
     _pi = M.random_policy(_mdp, rng=_rng, time_indexed=_seed == 102)
     _s, _a = M.sample_trajectories(_mdp, _pi, 40, _rng)
-    assert_close(trajectory_log_likelihood(_mdp, _pi, _s, _a), _oracle(_mdp, _pi, _s, _a), rtol=1e-10,
+    assert_close(quietly(trajectory_log_likelihood, _mdp, _pi, _s, _a), _oracle(_mdp, _pi, _s, _a), rtol=1e-10,
                  name=f"hidden: random MDP (seed {_seed})")
-    assert_close(trajectory_log_likelihood(_mdp, _pi, _s[3], _a[3]), _oracle(_mdp, _pi, _s[3], _a[3])[0],
-                 rtol=1e-10, name=f"hidden: one trajectory (seed {_seed})")
+    _one = quietly(trajectory_log_likelihood, _mdp, _pi, _s[3], _a[3])
+    assert_shape(_one, (), name="hidden: one trajectory")
+    assert_close(_one, _oracle(_mdp, _pi, _s[3], _a[3])[0], rtol=1e-10, name=f"hidden: one trajectory (seed {_seed})")
+    _b1 = quietly(trajectory_log_likelihood, _mdp, _pi, _s[3:4], _a[3:4])
+    assert_shape(_b1, (1,), name="hidden: a batch of one")
 ### END HIDDEN TESTS
 
 # %% tests id=test_trajectory_log_likelihood_sums_to_one points=2
-# p_pi is a distribution over trajectories: over ALL 3^4 * 2^3 = 648 sequences of a random
-# MDP with S = 3, A = 2, T = 3, the probabilities exp(log p) must sum to 1.
+# p_pi is a distribution over trajectories: over ALL 3^4 * 2^3 = 648 sequences of a random MDP with
+# S = 3, A = 2, T = 3, the probabilities exp(log p) must sum to 1. Here P, p0 and a time-indexed
+# policy have zeros, so many sequences are impossible (log p = -inf, exp = 0).
 rng = np.random.default_rng(0)
-mdp = M.random_mdp(3, 2, horizon=3, rng=rng)
-pi = M.random_policy(mdp, rng=rng)
+mdp = M.random_mdp(3, 2, horizon=3, rng=rng, zero_fraction=0.3)
+pi = M.random_policy(mdp, rng=rng, time_indexed=True, zero_fraction=0.3)
 all_states, all_actions = M.enumerate_trajectories(3, 2, 3)  # (648, 4), (648, 3)
-log_p = trajectory_log_likelihood(mdp, pi, all_states, all_actions)
+log_p = quietly(trajectory_log_likelihood, mdp, pi, all_states, all_actions)
 assert_shape(log_p, (len(all_states),), name="log-likelihoods of all trajectories")
 assert_close(np.exp(log_p).sum(), 1.0, rtol=1e-9, name="sum over all trajectories of p(xi)")
+assert np.isneginf(log_p).any(), "some of these trajectories are impossible: their log-likelihood is -inf"
 ### BEGIN HIDDEN TESTS
 def _oracle(mdp, pi, states, actions):  # log p(xi) one term at a time, in plain Python
     pi_t = pi if pi.ndim == 3 else np.broadcast_to(pi, (mdp.horizon,) + pi.shape)
@@ -161,9 +182,9 @@ def _oracle(mdp, pi, states, actions):  # log p(xi) one term at a time, in plain
 for _seed, (_S, _A, _T) in [(201, (2, 3, 3)), (202, (4, 2, 2))]:
     _rng = np.random.default_rng(_seed)
     _mdp = M.random_mdp(_S, _A, horizon=_T, rng=_rng, zero_fraction=0.4)
-    _pi = M.random_policy(_mdp, rng=_rng, time_indexed=True, zero_fraction=0.3)
+    _pi = M.random_policy(_mdp, rng=_rng, time_indexed=_seed == 201, zero_fraction=0.3)
     _all_s, _all_a = M.enumerate_trajectories(_S, _A, _T)
-    _log_p = trajectory_log_likelihood(_mdp, _pi, _all_s, _all_a)
+    _log_p = quietly(trajectory_log_likelihood, _mdp, _pi, _all_s, _all_a)
     assert_close(np.exp(_log_p).sum(), 1.0, rtol=1e-9, name=f"hidden: sum of p(xi), zeros allowed (seed {_seed})")
     assert_close(_log_p, _oracle(_mdp, _pi, _all_s, _all_a), rtol=1e-10, name=f"hidden: every log p (seed {_seed})")
 ### END HIDDEN TESTS
@@ -177,7 +198,7 @@ pi = M.random_policy(mdp, rng=rng, time_indexed=True)  # (T, S, A): a different 
 n = 20_000
 states, actions = M.sample_trajectories(mdp, pi, n, rng)
 all_states, all_actions = M.enumerate_trajectories(2, 2, 2)
-p = np.exp(trajectory_log_likelihood(mdp, pi, all_states, all_actions))
+p = np.exp(quietly(trajectory_log_likelihood, mdp, pi, all_states, all_actions))
 frequency = np.bincount(trajectory_index(states, actions, 2, 2), minlength=len(p)) / n
 tolerance = 5 * np.sqrt(p * (1 - p) / n) + 1e-3
 worst = int(np.argmax(np.abs(frequency - p) - tolerance))
@@ -190,33 +211,16 @@ _mdp = M.random_mdp(3, 2, horizon=2, rng=_rng, zero_fraction=0.3)
 _pi = M.random_policy(_mdp, rng=_rng, time_indexed=True)
 _s, _a = M.sample_trajectories(_mdp, _pi, n, _rng)
 _all_s, _all_a = M.enumerate_trajectories(3, 2, 2)
-_p = np.exp(trajectory_log_likelihood(_mdp, _pi, _all_s, _all_a))
+_p = np.exp(quietly(trajectory_log_likelihood, _mdp, _pi, _all_s, _all_a))
 _f = np.bincount(trajectory_index(_s, _a, 3, 2), minlength=len(_p)) / n
 assert (np.abs(_f - _p) <= 5 * np.sqrt(_p * (1 - _p) / n) + 1e-3).all(), "hidden: Monte Carlo frequencies"
 ### END HIDDEN TESTS
 
-# %% tests id=test_trajectory_log_likelihood_time_indexed points=1
-# A chain (actions LEFT=0, RIGHT=1, no slip, start in state 0) and a time-indexed policy that
-# goes right, then left, then right: exactly one trajectory is possible, with probability 1.
-chain = M.chain(3, horizon=3)
-pi = np.zeros((3, 3, 2))
-pi[0, :, 1] = pi[1, :, 0] = pi[2, :, 1] = 1.0
-assert_close(trajectory_log_likelihood(chain, pi, np.array([0, 1, 0, 1]), np.array([1, 0, 1])), 0.0,
-             name="the only possible trajectory (log 1 = 0)")
-assert_close(trajectory_log_likelihood(chain, pi, np.array([0, 1, 2, 2]), np.array([1, 1, 1])), -np.inf,
-             name="a1 = RIGHT has probability 0 under pi_1")
-### BEGIN HIDDEN TESTS
-_pi2 = 1.0 - pi  # left, right, left
-assert_close(trajectory_log_likelihood(chain, _pi2, np.array([0, 0, 1, 0]), np.array([0, 1, 0])), 0.0,
-             name="hidden: left, right, left")
-assert_close(trajectory_log_likelihood(chain, _pi2, np.array([0, 1, 0, 1]), np.array([1, 0, 1])), -np.inf,
-             name="hidden: impossible under left, right, left")
-### END HIDDEN TESTS
-
-# %% tests id=test_trajectory_log_likelihood_impossible points=1
-# Impossible trajectories have log-likelihood -inf, computed WITHOUT warnings (warnings are
-# errors here). Trajectory 0 starts where p0 = 0, 1 takes an action pi gives probability 0,
-# 2 makes a transition P forbids; 3 is possible.
+# %% tests id=test_trajectory_log_likelihood_impossible_without_warnings points=2
+# Impossible trajectories have log-likelihood -inf, computed WITHOUT any warning (the specification;
+# a warning fails this test with its own text). Trajectory 0 starts where p0 = 0, 1 takes an action
+# pi gives probability 0, 2 makes a transition P forbids; 3 is possible. Then a deterministic
+# time-indexed policy on a chain: exactly one trajectory is possible.
 mdp = M.TabularMDP(P=tiny.P, p0=np.array([1.0, 0.0]), horizon=2)
 pi = np.array([[1.0, 0.0], [0.5, 0.5]])
 states = np.array([[1, 0, 0],    # p0(1) = 0
@@ -224,12 +228,30 @@ states = np.array([[1, 0, 0],    # p0(1) = 0
                    [0, 1, 0],    # P(0 | 1, 1) = 0 at t = 1
                    [0, 0, 1]])   # possible: 1 * 0.9 * 1 * 0.1
 actions = np.array([[0, 0], [0, 1], [0, 1], [0, 0]])
-with warnings.catch_warnings():
-    warnings.simplefilter("error")  # a RuntimeWarning (such as from np.log(0.0)) fails this test
-    got = trajectory_log_likelihood(mdp, pi, states, actions)
+got = assert_no_warnings(trajectory_log_likelihood, mdp, pi, states, actions, name="trajectory_log_likelihood")
 assert_shape(got, (4,), name="log-likelihoods")
 assert_close(got[:3], -np.inf, name="impossible trajectories")
-assert_close(got[3], math.log(0.9) + math.log(0.1), name="the possible trajectory")
+assert_close(got[3], math.log(0.9 * 0.1), rtol=1e-12, name="the possible trajectory")
+chain = M.chain(3, horizon=3)  # LEFT = 0, RIGHT = 1, no slip, start in state 0
+right_left_right = np.zeros((3, 3, 2))
+right_left_right[0, :, 1] = right_left_right[1, :, 0] = right_left_right[2, :, 1] = 1.0
+got = assert_no_warnings(trajectory_log_likelihood, chain, right_left_right,
+                         np.array([[0, 1, 0, 1], [0, 1, 2, 2]]), np.array([[1, 0, 1], [1, 1, 1]]),
+                         name="trajectory_log_likelihood")
+assert_close(got, [0.0, -np.inf], name="[the only possible trajectory (log 1 = 0), a1 = RIGHT under pi_1 = LEFT]")
+### BEGIN HIDDEN TESTS
+_lrl = 1.0 - right_left_right  # left, right, left
+_got = assert_no_warnings(trajectory_log_likelihood, chain, _lrl, np.array([[0, 0, 1, 0], [0, 1, 0, 1]]),
+                          np.array([[0, 1, 0], [1, 0, 1]]), name="trajectory_log_likelihood (hidden)")
+assert_close(_got, [0.0, -np.inf], name="hidden: left, right, left")
+_rng = np.random.default_rng(401)
+_mdp = M.random_mdp(4, 3, horizon=4, rng=_rng, zero_fraction=0.5)
+_pi = M.random_policy(_mdp, rng=_rng, time_indexed=True, zero_fraction=0.5)
+_all_s, _all_a = M.enumerate_trajectories(4, 3, 4)
+_lp = assert_no_warnings(trajectory_log_likelihood, _mdp, _pi, _all_s[:3000], _all_a[:3000],
+                         name="trajectory_log_likelihood (hidden)")
+assert np.isneginf(_lp).any()
+### END HIDDEN TESTS
 
 # %% tests id=test_trajectory_log_likelihood_long_horizon points=1
 # 2000 steps, every probability 0.5: p(xi) = 0.5^4000 is far below the smallest float64 (1e-308),
@@ -237,7 +259,7 @@ assert_close(got[3], math.log(0.9) + math.log(0.1), name="the possible trajector
 mdp = M.chain(2, horizon=2000, slip=0.5)  # every transition probability is 0.5
 pi = np.full((2, 2), 0.5)
 states, actions = M.sample_trajectories(mdp, pi, 3, np.random.default_rng(2))
-got = trajectory_log_likelihood(mdp, pi, states, actions)
+got = quietly(trajectory_log_likelihood, mdp, pi, states, actions)
 assert_finite(got, name="log-likelihood of 2000-step trajectories")
 assert_close(got, 4000 * math.log(0.5), rtol=1e-10, name="log-likelihood of 2000-step trajectories")
 ### BEGIN HIDDEN TESTS
@@ -253,129 +275,18 @@ _rng = np.random.default_rng(601)
 _mdp = M.random_mdp(5, 3, horizon=1000, rng=_rng)
 _pi = M.random_policy(_mdp, rng=_rng)
 _s, _a = M.sample_trajectories(_mdp, _pi, 5, _rng)
-assert_close(trajectory_log_likelihood(_mdp, _pi, _s, _a), _oracle(_mdp, _pi, _s, _a), rtol=1e-10,
+assert_close(quietly(trajectory_log_likelihood, _mdp, _pi, _s, _a), _oracle(_mdp, _pi, _s, _a), rtol=1e-10,
              name="hidden: 1000 steps on a random MDP")
 ### END HIDDEN TESTS
 
 # %% [markdown]
-# ## 2. The policy's part of the log-likelihood
+# ## 2. Behavior cloning by counting
 #
-# Of the three kinds of terms in $\log p_\pi(\xi)$ only one depends on the policy:
-# $\log p_0(s_0)$ and $\log P(s_{t+1} \mid s_t, a_t)$ are the same for every $\pi$. Write the
-# part that does:
-#
-# $$\ell(\pi; \xi) = \sum_{t=0}^{T-1} \log \pi_t(a_t \mid s_t).$$
-#
-# It needs no MDP: this is why behavior cloning never needs to know the dynamics.
-
-# %% solution id=policy_log_likelihood
-def policy_log_likelihood(policy, states, actions):
-    """sum_t log pi_t(a_t | s_t) of one trajectory or of each trajectory of a batch.
-
-    Args:
-        policy: (S, A) stationary or (T, S, A) time-indexed.
-        states: (T+1,) or (n, T+1) int (the last state takes no action and is not used).
-        actions: (T,) or (n, T) int.
-
-    Returns:
-        float64 of shape () or (n,); -inf where an action has probability 0 (without a warning).
-    """
-    ### BEGIN SOLUTION
-    states, actions, policy = np.asarray(states), np.asarray(actions), np.asarray(policy)
-    T = actions.shape[-1]
-    pi_t = policy if policy.ndim == 3 else np.broadcast_to(policy, (T,) + policy.shape)  # (T, S, A)
-    with np.errstate(divide="ignore"):
-        return np.log(pi_t[np.arange(T), states[..., :-1], actions]).sum(axis=-1)
-    ### END SOLUTION
-
-
-# %% tests id=test_policy_log_likelihood_hand_example points=1
-# pi(0 | 1) pi(1 | 0) = 0.25 * 0.4 for s = [1, 0, 1], a = [0, 1]
-got = policy_log_likelihood(tiny_pi, np.array([1, 0, 1]), np.array([0, 1]))
-assert_scalar(got, name="policy log-likelihood of one trajectory")
-assert_close(got, math.log(0.25) + math.log(0.4), name="policy_log_likelihood(tiny_pi, [1, 0, 1], [0, 1])")
-batch = policy_log_likelihood(tiny_pi, np.array([[1, 0, 1], [0, 0, 0]]), np.array([[0, 1], [0, 0]]))
-assert_shape(batch, (2,), name="a batch of 2")
-assert_close(batch, [math.log(0.25) + math.log(0.4), 2 * math.log(0.6)], name="batch")
-### BEGIN HIDDEN TESTS
-def _policy_oracle(pi, states, actions):
-    states, actions = np.atleast_2d(states), np.atleast_2d(actions)
-    pi_t = pi if pi.ndim == 3 else np.broadcast_to(pi, (actions.shape[1],) + pi.shape)
-    return np.array([sum(math.log(pi_t[t, s[t], a[t]]) if pi_t[t, s[t], a[t]] > 0 else -math.inf
-                         for t in range(len(a))) for s, a in zip(states.tolist(), actions.tolist())])
-
-for _seed, _ti in [(701, False), (702, True)]:
-    _rng = np.random.default_rng(_seed)
-    _mdp = M.random_mdp(5, 4, horizon=6, rng=_rng)
-    _pi = M.random_policy(_mdp, rng=_rng, time_indexed=_ti)
-    _s, _a = M.sample_trajectories(_mdp, _pi, 30, _rng)
-    assert_close(policy_log_likelihood(_pi, _s, _a), _policy_oracle(_pi, _s, _a), rtol=1e-10,
-                 name=f"hidden: random policy (seed {_seed})")
-    assert_close(policy_log_likelihood(_pi, _s[0], _a[0]), _policy_oracle(_pi, _s[0], _a[0])[0], rtol=1e-10,
-                 name=f"hidden: one trajectory (seed {_seed})")
-### END HIDDEN TESTS
-
-# %% tests id=test_policy_log_likelihood_sums_to_one_over_actions points=2
-# For a fixed state sequence, sum over ALL action sequences of prod_t pi(a_t | s_t) is
-# prod_t sum_a pi(a | s_t) = 1. Here S = 3, A = 3, T = 4: 81 action sequences.
-rng = np.random.default_rng(3)
-pi = rng.dirichlet(np.ones(3), size=3)  # (S, A)
-fixed_states = np.array([2, 0, 0, 1, 2])
-all_actions = M.enumerate_trajectories(1, 3, 4)[1]  # (81, 4): every action sequence (one state, S = 1)
-log_p = policy_log_likelihood(pi, np.broadcast_to(fixed_states, (81, 5)), all_actions)
-assert_shape(log_p, (81,), name="one value per action sequence")
-assert_close(np.exp(log_p).sum(), 1.0, rtol=1e-9, name="sum over all action sequences")
-### BEGIN HIDDEN TESTS
-def _policy_oracle(pi, states, actions):
-    states, actions = np.atleast_2d(states), np.atleast_2d(actions)
-    pi_t = pi if pi.ndim == 3 else np.broadcast_to(pi, (actions.shape[1],) + pi.shape)
-    return np.array([sum(math.log(pi_t[t, s[t], a[t]]) if pi_t[t, s[t], a[t]] > 0 else -math.inf
-                         for t in range(len(a))) for s, a in zip(states.tolist(), actions.tolist())])
-
-_rng = np.random.default_rng(801)
-_pi = _rng.dirichlet(np.ones(2), size=(3, 4))  # (T, S, A), time-indexed
-_all_a = M.enumerate_trajectories(1, 2, 3)[1]
-_s = np.broadcast_to(np.array([3, 1, 1, 0]), (len(_all_a), 4))
-_lp = policy_log_likelihood(_pi, _s, _all_a)
-assert_close(np.exp(_lp).sum(), 1.0, rtol=1e-9, name="hidden: sum over action sequences, time-indexed")
-assert_close(_lp, _policy_oracle(_pi, _s, _all_a), rtol=1e-10, name="hidden: time-indexed, every sequence")
-### END HIDDEN TESTS
-
-# %% tests id=test_policy_log_likelihood_time_indexed points=1
-# right, left, right on the chain: log 1 = 0 for the consistent actions, -inf otherwise
-pi = np.zeros((3, 3, 2))
-pi[0, :, 1] = pi[1, :, 0] = pi[2, :, 1] = 1.0
-assert_close(policy_log_likelihood(pi, np.array([0, 1, 0, 1]), np.array([1, 0, 1])), 0.0,
-             name="actions the time-indexed policy takes")
-assert_close(policy_log_likelihood(pi, np.array([0, 1, 0, 1]), np.array([1, 1, 1])), -np.inf,
-             name="a1 = RIGHT, which pi_1 never takes")
-### BEGIN HIDDEN TESTS
-_pi = np.zeros((4, 2, 3))
-_pi[np.arange(4), :, [2, 0, 1, 2]] = 1.0
-assert_close(policy_log_likelihood(_pi, np.array([[0, 1, 1, 0, 1]] * 2), np.array([[2, 0, 1, 2], [2, 0, 1, 1]])),
-             [0.0, -np.inf], name="hidden: 4-step time-indexed deterministic policy")
-### END HIDDEN TESTS
-
-# %% tests id=test_policy_log_likelihood_impossible_and_long points=1
-# -inf without warnings for an action of probability 0; finite for 1000 steps of probability 1/4.
-pi = np.array([[1.0, 0.0, 0.0, 0.0], [0.25, 0.25, 0.25, 0.25]])
-with warnings.catch_warnings():
-    warnings.simplefilter("error")  # a RuntimeWarning (such as from np.log(0.0)) fails this test
-    got = policy_log_likelihood(pi, np.array([[0, 1, 0], [0, 1, 0]]), np.array([[1, 2], [0, 3]]))
-assert_close(got, [-np.inf, math.log(0.25)], name="[impossible, possible]")
-long_states = np.ones(1001, dtype=int)
-long_actions = np.arange(1000) % 4
-assert_close(policy_log_likelihood(pi, long_states, long_actions), 1000 * math.log(0.25), rtol=1e-10,
-             name="1000 steps at probability 1/4 (a product would underflow to 0)")
-
-# %% [markdown]
-# ## 3. Behavior cloning by counting
-#
-# Given demonstrations $\mathcal D$, behavior cloning maximises
-# $\sum_{\xi \in \mathcal D} \log p_\pi(\xi)$ over $\pi$: by part 2, the same as maximising
-# $\sum_{\xi} \ell(\pi; \xi) = \sum_{s, a} N(s, a) \log \pi(a \mid s)$, where $N(s, a)$ counts
-# how often action $a$ was taken in state $s$ (at any $t < T$; the final states take no action).
-# For each state this is maximised by the empirical frequencies (the lecture shows why):
+# Of the three kinds of terms in $\log p_\pi(\xi)$ only $\sum_t \log \pi_t(a_t \mid s_t)$ depends on
+# the policy, so behavior cloning maximises $\sum_{\xi \in \mathcal D} \sum_t \log \pi(a_t \mid s_t)
+# = \sum_{s, a} N(s, a) \log \pi(a \mid s)$, where $N(s, a)$ counts how often action $a$ was taken
+# in state $s$ (at any $t < T$; the final states take no action). For each state the maximiser is
+# the empirical frequency (part 3 proves it):
 #
 # $$\hat\pi(a \mid s) = \frac{N(s, a)}{\sum_{a'} N(s, a')}.$$
 #
@@ -385,8 +296,10 @@ assert_close(policy_log_likelihood(pi, long_states, long_actions), 1000 * math.l
 # With `time_indexed=True`, count separately for every time step: $N_t(s, a)$ and
 # $\hat\pi_t(a \mid s)$, shape `(T, S, A)`, with the same rule for unvisited $(t, s)$.
 #
-# Hint: `np.add.at(counts, (s, a), 1)` counts repeated index pairs correctly;
-# `counts[s, a] += 1` does not.
+# Hint: `np.add.at(counts, (s, a), 1)` counts repeated index pairs correctly; `counts[s, a] += 1`
+# does not. Dividing by a zero count gives a warning and `nan` (0/0 is an "invalid value", not a
+# "divide by zero"); `np.errstate(divide="ignore", invalid="ignore")` silences both, and
+# `np.where` replaces the `nan` rows. A warning costs no points here.
 
 # %% solution id=bc_counting
 def bc_counting(states, actions, n_states, n_actions, *, time_indexed=False):
@@ -423,12 +336,15 @@ def bc_counting(states, actions, n_states, n_actions, *, time_indexed=False):
 # so pi(.|0) = [1/3, 2/3], pi(.|1) = [1, 0], state 2 is never visited: uniform [1/2, 1/2].
 states = np.array([[0, 1, 1], [0, 0, 1]])
 actions = np.array([[1, 0], [0, 1]])
-got = bc_counting(states, actions, 3, 2)
+got = quietly(bc_counting, states, actions, 3, 2)
 assert_shape(got, (3, 2), name="bc_counting policy (S, A)")
-assert_close(got, [[1 / 3, 2 / 3], [1.0, 0.0], [0.5, 0.5]], name="counted policy of the two demonstrations")
-# one trajectory (T+1,), (T,) works too
-assert_close(bc_counting(np.array([0, 1, 1]), np.array([1, 0]), 3, 2), [[0, 1], [1, 0], [0.5, 0.5]],
-             name="counted policy of one demonstration")
+assert_dtype(got, "float64", name="bc_counting policy")
+assert_close(got, [[1 / 3, 2 / 3], [1.0, 0.0], [0.5, 0.5]], rtol=1e-12, atol=1e-15,
+             name="counted policy of the two demonstrations")
+# one trajectory (T+1,), (T,) and a batch of one (1, T+1), (1, T) give the same policy
+for s_one, a_one in ((np.array([0, 1, 1]), np.array([1, 0])), (np.array([[0, 1, 1]]), np.array([[1, 0]]))):
+    assert_close(quietly(bc_counting, s_one, a_one, 3, 2), [[0, 1], [1, 0], [0.5, 0.5]], rtol=1e-12,
+                 name=f"counted policy of one demonstration given as states of shape {s_one.shape}")
 ### BEGIN HIDDEN TESTS
 def _count_oracle(states, actions, S, A, time_indexed=False):
     T = np.atleast_2d(actions).shape[1]
@@ -448,33 +364,41 @@ _rng = np.random.default_rng(901)
 _mdp = M.random_mdp(7, 3, horizon=6, rng=_rng, zero_fraction=0.5)
 _pi = M.random_policy(_mdp, rng=_rng, zero_fraction=0.3)
 _s, _a = M.sample_trajectories(_mdp, _pi, 25, _rng)
-assert_close(bc_counting(_s, _a, 7, 3), _count_oracle(_s, _a, 7, 3), name="hidden: random demonstrations")
+assert_close(quietly(bc_counting, _s, _a, 7, 3), _count_oracle(_s, _a, 7, 3), rtol=1e-12,
+             name="hidden: random demonstrations")
+assert_close(quietly(bc_counting, _s[4], _a[4], 7, 3), _count_oracle(_s[4], _a[4], 7, 3), rtol=1e-12,
+             name="hidden: one random demonstration")
 ### END HIDDEN TESTS
 
 # %% tests id=test_bc_counting_rows_and_unvisited points=1
 # Few demonstrations on a gridworld leave most states unvisited: every row must still be a
-# probability vector, and unvisited states get exactly the uniform distribution.
+# probability vector, and unvisited states get exactly the uniform distribution, stationary and
+# time-indexed.
 grid = M.gridworld_from_map(["S....",
                              ".##..",
                              "....G"], horizon=8, slip=0.1)
 expert = M.expert_policy(grid)
 states, actions = M.sample_trajectories(grid, expert, 3, np.random.default_rng(4))
-got = bc_counting(states, actions, grid.n_states, grid.n_actions)
+got = quietly(bc_counting, states, actions, grid.n_states, grid.n_actions)
 assert_shape(got, (grid.n_states, grid.n_actions), name="bc_counting policy")
 assert_probability_vectors(got, name="bc_counting policy rows pi(. | s)")
 unvisited = np.setdiff1d(np.arange(grid.n_states), states[:, :-1])
 assert len(unvisited) > 0
 assert_close(got[unvisited], 0.25, name="rows of unvisited states")
+got_t = quietly(bc_counting, states, actions, grid.n_states, grid.n_actions, time_indexed=True)
+assert_shape(got_t, (8, grid.n_states, grid.n_actions), name="time-indexed bc_counting policy (T, S, A)")
+assert_probability_vectors(got_t, name="time-indexed rows pi_t(. | s)")
+assert_close(got_t[0, np.setdiff1d(np.arange(grid.n_states), states[:, 0])], 0.25, name="unvisited (t=0, s) rows")
 ### BEGIN HIDDEN TESTS
 _rng = np.random.default_rng(1001)
 _mdp = M.random_mdp(9, 5, horizon=3, rng=_rng, zero_fraction=0.7)
 _s, _a = M.sample_trajectories(_mdp, M.random_policy(_mdp, rng=_rng), 4, _rng)
-_got = bc_counting(_s, _a, 9, 5)
+_got = quietly(bc_counting, _s, _a, 9, 5)
 assert_probability_vectors(_got, name="hidden: rows, S = 9, A = 5")
 _unv = np.setdiff1d(np.arange(9), _s[:, :-1])
 assert len(_unv) > 0
 assert_close(_got[_unv], 0.2, name="hidden: unvisited rows, A = 5")
-_got_t = bc_counting(_s, _a, 9, 5, time_indexed=True)
+_got_t = quietly(bc_counting, _s, _a, 9, 5, time_indexed=True)
 assert_probability_vectors(_got_t, name="hidden: time-indexed rows")
 _unv_t0 = np.setdiff1d(np.arange(9), _s[:, 0])
 assert_close(_got_t[0, _unv_t0], 0.2, name="hidden: unvisited (t=0, s) rows")
@@ -492,7 +416,7 @@ rng = np.random.default_rng(5)
 mdp = M.random_mdp(4, 3, horizon=5, rng=rng)
 true_pi = M.random_policy(mdp, rng=rng)
 states, actions = M.sample_trajectories(mdp, true_pi, 30, rng)
-pi_hat = bc_counting(states, actions, 4, 3)
+pi_hat = np.asarray(quietly(bc_counting, states, actions, 4, 3))
 assert_probability_vectors(pi_hat, name="bc_counting policy")
 best = data_log_likelihood(pi_hat, states, actions)
 assert best >= data_log_likelihood(true_pi, states, actions), "the true policy explains the data better"
@@ -506,7 +430,7 @@ for i in range(200):
 _rng = np.random.default_rng(1101)
 _mdp = M.random_mdp(6, 4, horizon=4, rng=_rng)
 _s, _a = M.sample_trajectories(_mdp, M.random_policy(_mdp, rng=_rng), 15, _rng)
-_hat = bc_counting(_s, _a, 6, 4)
+_hat = np.asarray(quietly(bc_counting, _s, _a, 6, 4))
 _best = data_log_likelihood(_hat, _s, _a)
 for _i in range(100):
     _other = _rng.dirichlet(np.ones(4), size=6) if _i % 2 else 0.9 * _hat + 0.1 * _rng.dirichlet(np.ones(4), size=6)
@@ -518,10 +442,13 @@ for _i in range(100):
 # Step 0 saw (0, 1) and (0, 0); step 1 saw (1, 0) and (0, 1).
 states = np.array([[0, 1, 1], [0, 0, 1]])
 actions = np.array([[1, 0], [0, 1]])
-got = bc_counting(states, actions, 3, 2, time_indexed=True)
+got = quietly(bc_counting, states, actions, 3, 2, time_indexed=True)
 assert_shape(got, (2, 3, 2), name="time-indexed bc_counting policy (T, S, A)")
-assert_close(got[0], [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], name="step 0 (state 0: one of each; 1, 2 unvisited)")
-assert_close(got[1], [[0.0, 1.0], [1.0, 0.0], [0.5, 0.5]], name="step 1")
+assert_close(got[0], [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], rtol=1e-12, name="step 0 (state 0: one of each; 1, 2 unvisited)")
+assert_close(got[1], [[0.0, 1.0], [1.0, 0.0], [0.5, 0.5]], rtol=1e-12, name="step 1")
+got_one = quietly(bc_counting, states[1], actions[1], 3, 2, time_indexed=True)
+assert_close(got_one, [[[1, 0], [0.5, 0.5], [0.5, 0.5]], [[0, 1], [0.5, 0.5], [0.5, 0.5]]], rtol=1e-12,
+             name="time-indexed, one trajectory (T+1,)")
 ### BEGIN HIDDEN TESTS
 def _count_oracle(states, actions, S, A, time_indexed=False):
     T = np.atleast_2d(actions).shape[1]
@@ -541,6 +468,283 @@ _rng = np.random.default_rng(1201)
 _mdp = M.random_mdp(5, 3, horizon=4, rng=_rng)
 _pi = M.random_policy(_mdp, rng=_rng, time_indexed=True)
 _s, _a = M.sample_trajectories(_mdp, _pi, 40, _rng)
-assert_close(bc_counting(_s, _a, 5, 3, time_indexed=True), _count_oracle(_s, _a, 5, 3, time_indexed=True),
-             name="hidden: time-indexed counts of random demonstrations")
+assert_close(quietly(bc_counting, _s, _a, 5, 3, time_indexed=True), _count_oracle(_s, _a, 5, 3, time_indexed=True),
+             rtol=1e-12, name="hidden: time-indexed counts of random demonstrations")
 ### END HIDDEN TESTS
+
+# %% [markdown]
+# ## 3. Derivation: behavior cloning minimises an expected KL divergence
+#
+# Let the demonstrations contain $M$ (state, action) pairs, $N(s, a)$ of them with state $s$ and
+# action $a$, $N(s) = \sum_a N(s, a)$. Write $\hat d(s) = N(s) / M$ for the demonstrations' **state
+# distribution** (the fraction of the steps spent in $s$) and $q_s(a) = N(s, a) / N(s)$ for the
+# demonstrations' action frequencies in a visited state $s$.
+#
+# **Derive**, for any stationary policy $\pi$, that the average negative log-likelihood of the
+# demonstrations splits into a part that does not depend on $\pi$ and an expected KL divergence:
+#
+# $$-\frac{1}{M} \sum_{i, t} \log \pi(a^i_t \mid s^i_t)
+#   = \underbrace{\sum_s \hat d(s)\, H(q_s)}_{\text{no } \pi}
+#   + \underbrace{\sum_s \hat d(s)\, \mathrm{KL}\big(q_s \,\|\, \pi(\cdot \mid s)\big)}_{\text{the expected KL}},
+#   \qquad \mathrm{KL}(q \,\|\, p) = \sum_a q(a) \log \frac{q(a)}{p(a)}.$$
+#
+# (Group the sum by state, then by action; add and subtract $\sum_a q_s(a) \log q_s(a)$.) Since a
+# KL divergence is $\ge 0$ and zero only when its arguments agree, the expected KL is minimised, to
+# 0, by $\pi(\cdot \mid s) = q_s$ on every visited state: that is why counting is maximum
+# likelihood. For a time-indexed policy the same holds with $(t, s)$ in place of $s$:
+# $\hat d(t, s) = N_t(s) / M$ and $q_{t, s}(a) = N_t(s, a) / N_t(s)$.
+#
+# Implement the expected KL, in nats. Conventions: a term with $q_s(a) = 0$ contributes 0 (also where
+# $\pi(a \mid s) = 0$: $0 \log 0 = 0$); a demonstrated action to which $\pi$ gives probability 0 makes
+# the expected KL $+\infty$; unvisited states contribute nothing. A warning costs nothing here.
+
+# %% solution id=bc_expected_kl
+def bc_expected_kl(policy, states, actions):
+    """sum_s d(s) KL(q_s || pi(. | s)) over the demonstrations' states (or (t, s) pairs).
+
+    Args:
+        policy: (S, A) stationary, or (T, S, A) time-indexed (then per (t, s) pair).
+        states: (T+1,) or (n, T+1) int, the demonstrations' states.
+        actions: (T,) or (n, T) int, the actions taken.
+
+    Returns:
+        A float >= 0 (nats): 0 for the counted policy, +inf if the policy gives probability 0 to a
+        demonstrated action.
+    """
+    ### BEGIN SOLUTION
+    policy = np.asarray(policy, dtype=np.float64)
+    states, actions = np.atleast_2d(states), np.atleast_2d(actions)
+    n, T = actions.shape
+    if policy.ndim == 3:
+        counts = np.zeros(policy.shape)
+        np.add.at(counts, (np.broadcast_to(np.arange(T), (n, T)), states[:, :-1], actions), 1.0)
+    else:
+        counts = np.zeros(policy.shape)
+        np.add.at(counts, (states[:, :-1], actions), 1.0)
+    visits = counts.sum(-1, keepdims=True)
+    q = counts / np.maximum(visits, 1.0)
+    d = visits / counts.sum()  # (..., S, 1): the demonstrations' state distribution
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(q > 0, q * (np.log(q) - np.log(policy)), 0.0)
+    return float((d * terms).sum())
+    ### END SOLUTION
+
+
+# %% tests id=test_bc_expected_kl_hand_example points=2
+# The demonstrations of part 2's hand example: pairs (0, 1), (1, 0), (0, 0), (0, 1); M = 4.
+# d = [3/4, 1/4, 0]; q_0 = [1/3, 2/3], q_1 = [1, 0]. For pi = [[1/2, 1/2], [1/4, 3/4], [1, 0]]:
+# KL(q_0 || pi_0) = 1/3 log(2/3) + 2/3 log(4/3), KL(q_1 || pi_1) = log 4, state 2 contributes nothing.
+states = np.array([[0, 1, 1], [0, 0, 1]])
+actions = np.array([[1, 0], [0, 1]])
+pi = np.array([[0.5, 0.5], [0.25, 0.75], [1.0, 0.0]])
+expected = 0.75 * (math.log(2 / 3) / 3 + 2 * math.log(4 / 3) / 3) + 0.25 * math.log(4)
+got = quietly(bc_expected_kl, pi, states, actions)
+assert_shape(got, (), name="the expected KL (one number)")
+assert_close(got, expected, rtol=1e-12, name="bc_expected_kl of the hand example")
+# 0 log 0 = 0: pi_1 = [1, 0] puts no mass where q_1 has none, so state 1 now contributes KL = 0
+pi_zero = np.array([[0.5, 0.5], [1.0, 0.0], [0.5, 0.5]])
+assert_close(quietly(bc_expected_kl, pi_zero, states, actions), 0.75 * (math.log(2 / 3) / 3 + 2 * math.log(4 / 3) / 3),
+             rtol=1e-12, name="a policy with zeros only where the data have none (0 log 0 = 0)")
+# a demonstrated action of probability 0: +inf
+assert_close(quietly(bc_expected_kl, np.array([[1.0, 0.0], [1.0, 0.0], [0.5, 0.5]]), states, actions), np.inf,
+             name="pi(1 | 0) = 0 although (0, 1) was demonstrated")
+# the counted policy: exactly 0; one trajectory (T+1,), (T,) works too
+assert_close(quietly(bc_expected_kl, np.array([[1 / 3, 2 / 3], [1.0, 0.0], [0.5, 0.5]]), states, actions), 0.0,
+             atol=1e-15, name="the counted policy")
+assert_close(quietly(bc_expected_kl, pi, states[0], actions[0]), 0.5 * math.log(2) + 0.5 * math.log(4), rtol=1e-12,
+             name="one trajectory: pairs (0, 1), (1, 0)")
+# time-indexed (T, S, A): per (t, s) pair. t = 0 saw (0, 1), (0, 0); t = 1 saw (1, 0), (0, 1).
+pi_t = np.array([pi, pi])
+expected_t = 0.5 * (0.5 * math.log(1.0) + 0.5 * math.log(1.0)) + 0.25 * math.log(4) + 0.25 * math.log(2)
+assert_close(quietly(bc_expected_kl, pi_t, states, actions), expected_t, rtol=1e-12,
+             name="time-indexed: q_{0,0} = [1/2, 1/2], q_{1,1} = [1, 0], q_{1,0} = [0, 1]")
+### BEGIN HIDDEN TESTS
+_states = np.array([[2, 2, 0, 1], [2, 0, 0, 0], [1, 2, 2, 2]])
+_actions = np.array([[0, 2, 1], [1, 1, 2], [2, 0, 0]])
+# pairs: (2,0),(2,2),(0,1),(2,1),(0,1),(0,2),(1,2),(2,0),(2,0); M = 9
+_pi = np.array([[0.2, 0.3, 0.5], [0.1, 0.1, 0.8], [0.5, 0.25, 0.25]])
+_exp = (3 / 9) * ((2 / 3) * math.log((2 / 3) / 0.3) + (1 / 3) * math.log((1 / 3) / 0.5)) \
+    + (1 / 9) * math.log(1 / 0.8) \
+    + (5 / 9) * ((3 / 5) * math.log((3 / 5) / 0.5) + (1 / 5) * math.log((1 / 5) / 0.25) + (1 / 5) * math.log((1 / 5) / 0.25))
+assert_close(quietly(bc_expected_kl, _pi, _states, _actions), _exp, rtol=1e-12, name="hidden: a 3-state hand example")
+### END HIDDEN TESTS
+
+# %% tests id=test_bc_expected_kl_is_the_nll_minus_its_minimum points=2
+# The derivation, checked against enumeration: for random policies pi, the expected KL equals
+# (NLL(pi) - NLL(counted policy)) / M, with the NLLs summed term by term in plain Python.
+def nll_terms(pi, states, actions):
+    """-sum_{i,t} log pi_t(a_t | s_t) in plain Python (time-indexed if pi has 3 axes)."""
+    total = 0.0
+    for s, a in zip(np.atleast_2d(states).tolist(), np.atleast_2d(actions).tolist()):
+        for t in range(len(a)):
+            p = pi[t, s[t], a[t]] if pi.ndim == 3 else pi[s[t], a[t]]
+            total -= math.log(p) if p > 0 else -math.inf
+    return total
+
+
+def counted(states, actions, S, A, time_indexed):
+    """The maximum-likelihood policy by plain counting (uniform where unvisited)."""
+    T = np.atleast_2d(actions).shape[1]
+    c = np.zeros((T, S, A) if time_indexed else (S, A))
+    for s, a in zip(np.atleast_2d(states).tolist(), np.atleast_2d(actions).tolist()):
+        for t in range(T):
+            c[(t, s[t], a[t]) if time_indexed else (s[t], a[t])] += 1
+    rows = c.sum(-1, keepdims=True)
+    return np.where(rows > 0, c / np.where(rows > 0, rows, 1), 1 / A)
+
+
+def check_decomposition(seed, S, A, T, time_indexed):
+    rng = np.random.default_rng(seed)
+    mdp = M.random_mdp(S, A, horizon=T, rng=rng)
+    states, actions = M.sample_trajectories(mdp, M.random_policy(mdp, rng=rng, time_indexed=time_indexed), 20, rng)
+    m = actions.size
+    floor = nll_terms(counted(states, actions, S, A, time_indexed), states, actions)
+    for _ in range(5):
+        pi = M.random_policy(mdp, rng=rng, time_indexed=time_indexed)
+        got = quietly(bc_expected_kl, pi, states, actions)
+        assert_close(got, (nll_terms(pi, states, actions) - floor) / m, rtol=1e-9, atol=1e-12,
+                     name=f"expected KL = (NLL(pi) - NLL(counted)) / M ({'time-indexed' if time_indexed else 'stationary'})")
+
+
+check_decomposition(0, 4, 3, 5, time_indexed=False)
+check_decomposition(1, 3, 2, 4, time_indexed=True)
+### BEGIN HIDDEN TESTS
+check_decomposition(1301, 6, 4, 3, time_indexed=False)
+check_decomposition(1302, 5, 3, 6, time_indexed=True)
+### END HIDDEN TESTS
+
+# %% [markdown]
+# ## 4. Derivation: the gradient of the likelihood of a softmax policy
+#
+# A neural policy cannot count; it follows the gradient of the log-likelihood. Take the simplest
+# such policy, one free logit per (state, action), $\pi_\theta(a \mid s) = e^{\theta_{s,a}} / \sum_b e^{\theta_{s,b}}$,
+# and the average log-likelihood of the demonstrations,
+#
+# $$L(\theta) = \frac{1}{M} \sum_{i, t} \log \pi_\theta(a^i_t \mid s^i_t).$$
+#
+# **Derive** its gradient in closed form. You should find
+# $\partial L / \partial \theta_{s,b} = \big(N(s, b) - N(s)\, \pi_\theta(b \mid s)\big) / M$: it is zero
+# exactly where $\pi_\theta(\cdot \mid s) = q_s$ on every visited state, which is counting again, and
+# it is zero for unvisited states.
+#
+# Implement $L$ and its gradient. It must be accurate for logits of any size, say $\pm 1000$:
+# $e^{1000}$ overflows, so compute the log-softmax as $\theta_{s,a} - \max_b \theta_{s,b} -
+# \log \sum_b e^{\theta_{s,b} - \max_b \theta_{s,b}}$. The tests compare with finite differences.
+
+# %% solution id=softmax_log_likelihood_gradient
+def softmax_log_likelihood_gradient(logits, states, actions):
+    """The average log-likelihood of the demonstrations under a softmax policy, and its gradient.
+
+    Args:
+        logits: (S, A) float, theta; pi(a | s) = softmax(theta[s])[a].
+        states: (T+1,) or (n, T+1) int.
+        actions: (T,) or (n, T) int.
+
+    Returns:
+        (L, grad): L a float, grad (S, A) float64, dL / dtheta; both finite for any finite logits.
+    """
+    ### BEGIN SOLUTION
+    logits = np.asarray(logits, dtype=np.float64)
+    states, actions = np.atleast_2d(states), np.atleast_2d(actions)
+    shifted = logits - logits.max(axis=1, keepdims=True)
+    log_pi = shifted - np.log(np.exp(shifted).sum(axis=1, keepdims=True))  # (S, A), stable log-softmax
+    counts = np.zeros(logits.shape)
+    np.add.at(counts, (states[:, :-1], actions), 1.0)
+    m = counts.sum()
+    value = float((counts * log_pi).sum() / m)
+    grad = (counts - counts.sum(axis=1, keepdims=True) * np.exp(log_pi)) / m
+    return value, grad
+    ### END SOLUTION
+
+
+# %% tests id=test_softmax_gradient_finite_differences points=2
+# Central finite differences of L in float64 (step 1e-5), entry by entry, at random logits; and L
+# itself against a plain-Python sum of log-softmax terms. A batch of one and one trajectory too.
+def log_likelihood_by_hand(logits, states, actions):
+    total, m = 0.0, 0
+    for s, a in zip(np.atleast_2d(states).tolist(), np.atleast_2d(actions).tolist()):
+        for t in range(len(a)):
+            row = logits[s[t]]
+            top = max(row)
+            total += row[a[t]] - top - math.log(sum(math.exp(v - top) for v in row))
+            m += 1
+    return total / m
+
+
+def check_gradient(seed, S, A, T, n):
+    rng = np.random.default_rng(seed)
+    mdp = M.random_mdp(S, A, horizon=T, rng=rng)
+    states, actions = M.sample_trajectories(mdp, M.random_policy(mdp, rng=rng), n, rng)
+    logits = rng.normal(size=(S, A)) * 2
+    value, grad = quietly(softmax_log_likelihood_gradient, logits, states, actions)
+    assert_shape(grad, (S, A), name="gradient (S, A)")
+    assert_close(value, log_likelihood_by_hand(logits, states, actions), rtol=1e-12, name="L(theta)")
+    numeric = np.zeros((S, A))
+    for s in range(S):
+        for a in range(A):
+            step = np.zeros((S, A))
+            step[s, a] = 1e-5
+            up = log_likelihood_by_hand(logits + step, states, actions)
+            down = log_likelihood_by_hand(logits - step, states, actions)
+            numeric[s, a] = (up - down) / 2e-5
+    assert_close(grad, numeric, rtol=1e-6, atol=1e-8, name="dL/dtheta against finite differences")
+
+
+check_gradient(0, 3, 2, 4, 10)
+check_gradient(1, 4, 3, 3, 1)  # a batch of one
+value, grad = quietly(softmax_log_likelihood_gradient, np.zeros((3, 2)), np.array([0, 1, 1]), np.array([1, 0]))
+assert_close(value, math.log(0.5), rtol=1e-12, name="one trajectory, uniform policy: L = log 1/2")
+assert_close(grad, [[-0.25, 0.25], [0.25, -0.25], [0.0, 0.0]], rtol=1e-12, name="one trajectory: (N(s,b) - N(s)/2) / 2")
+### BEGIN HIDDEN TESTS
+check_gradient(1401, 5, 4, 6, 15)
+check_gradient(1402, 2, 5, 3, 7)
+### END HIDDEN TESTS
+
+# %% tests id=test_softmax_gradient_stationary_and_stable points=2
+# (1) At the logits of the counted policy (log of its probabilities) the gradient vanishes; (2) every
+# row of the gradient sums to 0 (adding a constant to a row of logits changes nothing); (3) with
+# logits of size 1000 the result is finite and exact: pi = [1, e^-1000, ...] to float precision.
+rng = np.random.default_rng(7)
+mdp = M.random_mdp(4, 3, horizon=5, rng=rng)
+states, actions = M.sample_trajectories(mdp, M.random_policy(mdp, rng=rng), 12, rng)
+c = np.zeros((4, 3))
+np.add.at(c, (states[:, :-1], actions), 1)
+with np.errstate(divide="ignore", invalid="ignore"):
+    counted_logits = np.where(c > 0, np.log(c / np.maximum(c.sum(1, keepdims=True), 1)), -40.0)
+_, grad = quietly(softmax_log_likelihood_gradient, counted_logits, states, actions)
+assert_close(grad, 0.0, atol=1e-12, name="gradient at the counted policy (its maximum)")
+_, grad = quietly(softmax_log_likelihood_gradient, rng.normal(size=(4, 3)), states, actions)
+assert_close(grad.sum(axis=1), 0.0, atol=1e-12, name="row sums of the gradient")
+big = np.array([[1000.0, 0.0], [-1000.0, 1000.0]])
+value, grad = quietly(softmax_log_likelihood_gradient, big, np.array([[0, 0, 1, 1]]), np.array([[0, 1, 0]]))
+# pairs (0,0), (0,1), (1,0): log pi = 0, -1000, -2000 (to within e^-1000); M = 3
+assert_finite(grad, name="gradient at logits +-1000")
+assert_close(value, -1000.0, rtol=1e-12, name="L at logits +-1000: (0 - 1000 - 2000) / 3")
+assert_close(grad, [[-1 / 3, 1 / 3], [1 / 3, -1 / 3]], rtol=1e-12, name="gradient at logits +-1000")
+### BEGIN HIDDEN TESTS
+_rng = np.random.default_rng(1501)
+_logits = _rng.normal(size=(5, 4)) * 700
+_mdp = M.random_mdp(5, 4, horizon=4, rng=_rng)
+_s, _a = M.sample_trajectories(_mdp, M.random_policy(_mdp, rng=_rng), 10, _rng)
+_value, _grad = quietly(softmax_log_likelihood_gradient, _logits, _s, _a)
+assert_finite(_grad, name="hidden: gradient at logits of size 700")
+assert_close(_value, log_likelihood_by_hand(_logits, _s, _a), rtol=1e-12, name="hidden: L at logits of size 700")
+assert_close(_grad.sum(axis=1), 0.0, atol=1e-12, name="hidden: row sums")
+_unv = np.setdiff1d(np.arange(5), _s[:, :-1])
+assert_close(_grad[_unv], 0.0, atol=0, name="hidden: unvisited states have zero gradient")
+### END HIDDEN TESTS
+
+# %% [markdown]
+# ## Check your work
+#
+# Save the notebook (Ctrl+S), remove the `# ` in front of the `!` line in the next cell, and run
+# the cell: it grades the saved file exactly as the autograder will, hidden tests included where
+# the course has them (about a minute). The autograder itself never runs that line.
+
+# %%
+import os  # noqa: E402
+import sys  # noqa: E402  (sys.executable: this notebook's own Python, the course's environment)
+
+if "NBGRADER_EXECUTION" not in os.environ:  # never inside the autograder (it would grade itself)
+    print("To grade this notebook: save it, remove the '# ' in front of the next line, run this cell.")
+    # !"{sys.executable}" -m il_course grade 01_trajectory_likelihoods.ipynb

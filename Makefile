@@ -77,3 +77,11 @@ bench: $(STAMP)
 
 clean:
 	rm -rf autograded feedback _build .pytest_cache
+
+# Grade one notebook the way the autograder will (hidden tests included where solutions/ exists),
+# with this course's environment, from any terminal (JupyterLab's `python` may be another one):
+#   make check NB=exercises/01_trajectory_likelihoods/01_trajectory_likelihoods.ipynb
+.PHONY: check
+check: $(STAMP)
+	@[ -n "$(NB)" ] || { echo "usage: make check NB=path/to/notebook.ipynb"; exit 2; }
+	$(PY) -m il_course grade "$(NB)"

@@ -197,7 +197,8 @@ def test_ensemble_forward_mixed_losses_and_errors():
     mean, log_std = ensemble(torch.zeros(4, 5, 2))
     assert mean.shape == log_std.shape == (4, 5, 1)
     for k in range(4):  # member k sees x[k] only and answers like its own network
-        np.testing.assert_allclose(mean[k].detach().numpy(), members[k](torch.zeros(5, 2))[0].detach().numpy(), rtol=1e-6)
+        alone = members[k](torch.zeros(5, 2))[0].detach().numpy()
+        np.testing.assert_allclose(mean[k].detach().numpy(), alone, rtol=1e-6)
     data = [(np.ones((10, 2), np.float32), np.ones((10, 1), np.float32))] * 4
     history = fit_ensemble(ensemble, data, ["nll", "mse", "nll", "mse"], steps=3, progress=False)
     assert history.shape == (3, 4)

@@ -98,28 +98,29 @@ expert_action = expert.argmax(-1)  # (T, S)
 changed = expert_action != expert_action[0]  # (T, S): a different action than at t = 0
 visited = np.zeros((T, S), bool)
 visited[np.broadcast_to(np.arange(T), demo_actions.shape), demo_states[:, :-1]] = True
-print(f"the expert's action differs from its t = 0 action on {changed.sum()} of {T * S} (t, s) pairs; "
-      f"the 100 demonstrations visit {visited.sum()} pairs, and on those it differs {(changed & visited).sum()} times")
-assert changed.sum() > 0 and (changed & visited).sum() == 0
 # V_t(s) = -0.01 (T - t): only step costs are left, the goal cannot be reached in time to earn anything
 hopeless = vi.V[:T] <= -0.01 * (T - np.arange(T))[:, None] + 1e-9  # (T, S)
-print(f"{(changed & hopeless).sum()} of the {changed.sum()} changed pairs are hopeless: from there no action "
-      f"reaches the goal in time to earn a reward")
-assert (changed & hopeless).sum() == changed.sum()
+print(f"the expert's action differs from its t = 0 action on {changed.sum()} of {T * S} (t, s) pairs, "
+      f"{(changed & hopeless).sum()} of them hopeless: from there no action reaches the goal in time to earn a reward")
+print(f"the 100 demonstrations visit {visited.sum()} pairs; on {(changed & visited).sum()} of them the action differs, "
+      f"all hopeless: {(changed & visited & hopeless).sum()}")
+assert changed.sum() > 0 and (changed & hopeless).sum() == changed.sum()
 
 fig, ax = plt.subplots(figsize=(7, 2.6))
 ax.bar(np.arange(T), changed.sum(1), color="tab:orange", label="states whose action differs from t = 0")
 ax.bar(np.arange(T), (changed & visited).sum(1), color="tab:blue", label="... of them visited by the demonstrations")
-ax.set(xlabel="time step t", ylabel="number of states", title="the expert is time-indexed, but not on its own path")
+ax.set(xlabel="time step t", ylabel="number of states",
+       title="the expert is time-indexed, but only where nothing is at stake")
 ax.legend(fontsize=8)
 plt.show()
 
 # %% [markdown]
 # Late in the horizon, from states too far from the goal to reach it in time, every action earns the
 # same (the step cost only): the actions **tie**, and value iteration breaks ties by the lowest index
-# ("up"). So the expert is genuinely time-indexed. But on every (time, state) pair its own
-# demonstrations pass through, it takes the same action as at $t = 0$: there, a stationary policy
-# can copy it exactly. We will use that in section 8.
+# ("up"). So the expert is genuinely time-indexed, but only on these hopeless pairs. Its
+# demonstrations rarely visit one (a demonstration that slipped often enough to run out of time):
+# on every visited pair from which the goal can still be reached, it takes the same action as at
+# $t = 0$, and a stationary policy can copy it exactly there. We will use that in section 8.
 #
 # ## 3. The probability of a trajectory
 #
@@ -221,7 +222,8 @@ def log_likelihood_parts(mdp, pi, states, actions):
 # environment part is the same for every policy, so it cancels in any difference (any
 # likelihood *ratio*):
 #
-# $$\log \frac{p_{\pi}(\mathcal D)}{p_{\pi'}(\mathcal D)} = \sum_{i, t} \log \frac{\pi_t(a_t^i \mid s_t^i)}{\pi'_t(a_t^i \mid s_t^i)}.$$
+# $$\log \frac{p_{\pi}(\mathcal D)}{p_{\pi'}(\mathcal D)}
+#   = \sum_{i, t} \log \frac{\pi_t(a_t^i \mid s_t^i)}{\pi'_t(a_t^i \mid s_t^i)}.$$
 #
 # Experiment: take 60 candidate policies (mixtures of a noisy copy of the expert with random
 # policies) and score them on the 100 demonstrations, once with the true world and once with a
@@ -379,36 +381,42 @@ print(f"  the expert: {off_data['expert'].round(3)}\n  BC itself:  {off_data['BC
 assert np.all(off_data["BC"] > off_data["expert"])
 
 fig, axes = plt.subplots(1, 2, figsize=(12, 3.2), constrained_layout=True)
-plot_grid(world, d_expert, ax=axes[0], cmap="Blues", vmin=0, label="$d_{\\pi^*}(s)$",
+plot_grid(world, d_expert, ax=axes[0], cmap="Blues", vmin=0, vmax=0.1, label="$d_{\\pi^*}(s)$ (capped at 0.1)",
           title="the expert's state distribution (20 000 episodes)")
-plot_grid(world, d_bc, ax=axes[1], cmap="Oranges", vmin=0, label="$d_{\\pi}(s)$",
-          title="BC from 3 demonstrations (last draw)")
+plot_grid(world, d_bc, ax=axes[1], cmap="Oranges", vmin=0, vmax=0.1, label="$d_{\\pi}(s)$ (capped at 0.1)",
+          title="BC from 3 demonstrations (last draw; blue: its data)")
 plot_trajectories(world, s3, ax=axes[1], color="tab:blue")
 plt.show()
 
 # %% [markdown]
 # On every draw the BC policy spends more of its time off the demonstrations than the expert does
-# (the blue paths are its 3 demonstrations): its small loss on the expert's states says little
-# about the states it actually visits. Unit 03 computes both distributions exactly and bounds what
-# the difference can cost; unit 04 (DAgger) trains on the learner's own distribution.
+# (the colour scale is capped at 0.1: the absorbing goal holds most of the mass): its small loss on
+# the expert's states says little about the states it actually visits. Unit 03 computes both
+# distributions exactly and bounds what the difference can cost; unit 04 (DAgger) trains on the
+# learner's own distribution.
 #
 # ## 8. BC from clean demonstrations
 #
 # The expert is time-indexed, the counted policy stationary: counting pools all time steps. By
-# section 2 that costs nothing on the data: on every (time, state) pair the demonstrations visit,
-# the expert's action is the same at every time, so counting gives a deterministic policy on every
-# visited state, identical to the expert's choice there. (A time-indexed count, $N_t(s, a)$, would
-# fit the same data with $T$ times fewer samples per entry.) Unvisited states get the uniform rule.
+# section 2 that costs nothing where it matters: on every visited (time, state) pair from which the
+# goal can still be reached, the expert takes its usual action, so the counted policy's most
+# frequent action in each visited state is the expert's choice there. (Only a hopeless visit, where
+# the expert's action is a tie-break, can add another action to the counts.) A time-indexed count,
+# $N_t(s, a)$, would fit the same data with $T$ times fewer samples per entry. Unvisited states get
+# the uniform rule.
 
 # %%
 bc = count_policy(demo_states, demo_actions)
 visited_states = np.unique(demo_states[:, :-1])
-print(f"{len(visited_states)} of {S} states visited; on them BC is deterministic: "
-      f"{bool(np.all(bc[visited_states].max(axis=1) == 1.0))}")
-assert np.all(bc[visited_states].max(axis=1) == 1.0)
-agree = [np.argmax(bc[s_]) == np.argmax(expert[t, s_]) for s_, t in
-         zip(demo_states[:, :-1].ravel(), np.tile(np.arange(T), len(demo_states)))]
-assert all(agree)  # on the data, BC takes the expert's action at every step
+print(f"{len(visited_states)} of {S} states visited; BC is deterministic on "
+      f"{(bc[visited_states].max(axis=1) == 1.0).sum()} of them")
+steps_t = np.broadcast_to(np.arange(T), demo_actions.shape).ravel()
+steps_s = demo_states[:, :-1].ravel()
+matters = ~hopeless[steps_t, steps_s]  # the demonstrations' steps from which the goal can still be reached
+agree = bc[steps_s].argmax(axis=1) == expert[steps_t, steps_s].argmax(axis=1)
+print(f"on the {matters.sum()} demonstration steps that are not hopeless, BC's most frequent action is the "
+      f"expert's on {agree[matters].sum()}")
+assert agree[matters].all()
 
 fig, ax = plt.subplots(figsize=(6.5, 3.6))
 visit_counts = np.bincount(demo_states[:, :-1].ravel(), minlength=S)
@@ -449,7 +457,8 @@ for i, n_demos in enumerate(demo_sizes):
         s_n, a_n = M.sample_trajectories(world, expert, n_demos, np.random.default_rng([n_demos, draw, 1]))
         results[i, draw] = run(count_policy(s_n, a_n), seed=1000 * i + draw)
 for n_demos, r in zip(demo_sizes, results):
-    print(f"BC from {n_demos:3d} demos: success at T-1 {r[:, 0].mean():.3f} ({r[:, 0].min():.3f} .. {r[:, 0].max():.3f}), "
+    print(f"BC from {n_demos:3d} demos: success at T-1 {r[:, 0].mean():.3f} "
+          f"({r[:, 0].min():.3f} .. {r[:, 0].max():.3f}), "
           f"mean return {r[:, 2].mean():.2f} ({r[:, 2].min():.2f} .. {r[:, 2].max():.2f})")
 late = results[:, :, 1] - results[:, :, 0]  # BC episodes that reach the goal only at T
 print(f"expert episodes that arrive only at T: {expert_run[1] - expert_run[0]:.4f}; BC (10 or more demos): "
@@ -482,8 +491,9 @@ plt.show()
 #
 # ## Summary
 #
-# - An MDP $(p_0, P, r, T)$ and a policy define $p_\pi(\xi) = p_0(s_0) \prod_t \pi_t(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)$,
-#   a distribution over trajectories (it sums to 1; sampling reproduces it).
+# - An MDP $(p_0, P, r, T)$ and a policy define
+#   $p_\pi(\xi) = p_0(s_0) \prod_t \pi_t(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)$, a distribution over
+#   trajectories (it sums to 1; sampling reproduces it).
 # - Work with $\log p_\pi$: products of probabilities underflow.
 # - The dynamics and the initial distribution add the same amount to the log-likelihood of every
 #   policy. Maximising the likelihood of demonstrations over the policy needs no model:

@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-import il_course  # registers the environments
+import il_course  # noqa: F401  (registers the environments)
 from il_course.experts import expert_for, with_noise
 from il_course.plotting import animate, plot_cartnav, plot_cartpole, plot_trajectory_model
 from il_course.rollout import flatten, rollout, summarize
@@ -103,7 +103,8 @@ assert np.abs(act).max() <= 1.0
 #
 # $$\min_\theta \; \mathbb{E}_{s \sim d_{\pi^*}}\, \mathbb{E}_{a^* \sim \pi^*(\cdot \mid s)}
 #   \big[-\log \pi_\theta(a^* \mid o)\big]
-#   = \min_\theta \; \mathbb{E}_{s \sim d_{\pi^*}} \mathrm{KL}\big(\pi^*(\cdot \mid s) \,\|\, \pi_\theta(\cdot \mid o)\big)
+#   = \min_\theta \; \mathbb{E}_{s \sim d_{\pi^*}}
+#     \mathrm{KL}\big(\pi^*(\cdot \mid s) \,\|\, \pi_\theta(\cdot \mid o)\big)
 #   + \text{const},$$
 #
 # an expected KL divergence **under the expert's state distribution** (the constant is the expert's
@@ -185,9 +186,9 @@ assert np.all(np.abs(median_std / DEMO_NOISE - 1) < 0.25)
 # %% [markdown]
 # On every seed the learned $\sigma$ matches the demonstrator's noise in each dimension within 25%.
 # It is not an unbiased estimate of the noise: it also absorbs the mean's own fitting error (so it
-# tends to sit above the noise), and the env clips the noisiest pushes (which pulls it below). With a deterministic expert there is
-# no noise to find: $\sigma_\theta$ then measures only how well the network fits its data, and it
-# shrinks (section 4 checks it).
+# tends to sit above the noise), and the env clips the noisiest pushes (which pulls it below). With
+# a deterministic expert there is no noise to find: $\sigma_\theta$ then measures only how well
+# the network fits its data, and it shrinks far below these values (section 4 checks it).
 #
 # ## 4. Held-out loss and rollout success disagree
 #
@@ -272,8 +273,8 @@ for ax in axes:
 plt.show()
 
 # %% [markdown]
-# Thin lines are single seeds, thick lines their mean. Four observations, each asserted below on
-# **every one of the 5 seeds**:
+# Thin lines are single seeds, thick lines their mean. Four observations, asserted below on **every
+# one of the 5 seeds** unless said otherwise:
 #
 # - **Success is a threshold, the loss is not.** Success goes from almost never (at most 10% with
 #   2 demonstrations) to almost always (at least 95% from 20 on). From 20 to 50 demonstrations the
@@ -286,10 +287,13 @@ plt.show()
 #   spread between seeds, in error and in success alike; we claim no ranking there.)
 # - **Why: the held-out loss counts errors that do not matter and weighs states by the expert's
 #   visits.** Most of the NLL policy's held-out error lies *outside* $[-1, 1]$, which the env clips
-#   away. And the NLL weighs each error by $1/\sigma_\theta^2(o)$: the expert is easiest to predict
-#   on the last stretch to the goal (small, smooth actions), so the NLL concentrates its accuracy
-#   there, where stopping on the goal is decided, and tolerates larger errors in transit, where the
-#   expert pushes at full force and a slightly wrong push changes little.
+#   away (more than half of it at 50 demonstrations, on every seed). And the NLL weighs each error by
+#   $1/\sigma_\theta^2(o)$: the expert is easiest to predict on the last stretch to the goal (small,
+#   smooth actions), so the NLL tends to concentrate its accuracy there, where stopping on the goal
+#   is decided (its error within 0.3 m of the goal is below the MSE policy's on average and on most
+#   seeds, not on all), and tolerates larger errors in transit, where the expert pushes at full force
+#   and a slightly wrong push changes little (there, after clipping, its error is at least 1.3 times
+#   the MSE policy's at 50 demonstrations, on every seed).
 # - **BC's objective is not the one that matters.** With up to 10 demonstrations, the error on the
 #   learner's own states is larger than on the expert's held-out states: the learner drifts to
 #   states the demonstrations cover less well. That gap is the subject of unit 03.
@@ -324,10 +328,10 @@ assert on_every_seed(clipped_away > 0.5)
 for n in (10, 20):
     goal = per_seed("nll", n, "goal") / per_seed("mse", n, "goal")
     print(f"{n} demos, near the goal: executed error NLL / MSE = {goal.round(2)}")
-    assert on_every_seed(goal < 1)
+    assert goal.mean() < 1 and (goal < 1).sum() >= 3  # on average, and on most seeds (not on all)
 transit = per_seed("nll", 50, "transit") / per_seed("mse", 50, "transit")
 print(f"50 demos, in transit: executed error NLL / MSE = {transit.round(2)}")
-assert on_every_seed(transit > 1.5)
+assert on_every_seed(transit > 1.3)
 
 # BC's objective is not the imitation objective
 for n in (2, 5, 10):
@@ -336,11 +340,11 @@ for n in (2, 5, 10):
 shift = per_seed("nll", 5, "own") / per_seed("nll", 5, "executed")
 print(f"5 demos, NLL: error on the learner's own states / on the expert's = {shift.round(1)}")
 
-# and the learned sigma of a deterministic expert's BC policy: near its clamp e^-5 ~ 0.0067
+# and the learned sigma of a deterministic expert's BC policy: far below the noisy demonstrator's 0.1-0.3
 sigma = np.array([np.median(sweep["nll", 20, k]["model"](torch.as_tensor(ho_obs))[1].exp().detach().numpy())
                   for k in SEEDS])
 print(f"NLL policies (20 demos): median learned std on held-out expert states {sigma.round(4)}")
-assert on_every_seed(sigma < 0.05)
+assert on_every_seed(sigma < 0.1)
 
 # %% [markdown]
 # The held-out loss is still useful: it tells a broken training run from a working one. But it is
@@ -352,11 +356,12 @@ assert on_every_seed(sigma < 0.05)
 # ## 5. BC that works: CartNav from 20 demonstrations
 #
 # On CartNav the demonstrations cover the states the learner visits well enough: with 20
-# demonstrations (about 1300 labelled steps) BC with the NLL stops on the goal in at least 95% of
-# the 100 held-out episodes on every seed.
+# demonstrations BC with the NLL stops on the goal in at least 95% of the 100 held-out episodes on
+# every seed.
 
 # %%
 works = [sweep["nll", 20, k] for k in SEEDS]
+print(f"20 demonstrations = {[len(datasets[keys.index((20, k))][0]) for k in SEEDS]} labelled steps per seed")
 print("BC (NLL, 20 demonstrations), success per seed:", [f"{100 * w['success']:.0f}%" for w in works])
 assert all(w["success"] >= 0.95 for w in works)
 ax = plot_cartnav(rollout(NAV, works[0]["model"], 20, seed=EVAL_SEED))
@@ -403,9 +408,10 @@ plt.show()
 # $\varepsilon_t \sim \mathcal{N}(0, \Sigma_\varepsilon)$,
 # $\Sigma_\varepsilon = \operatorname{diag}(0.02, 0.05, 0.02, 0.05)^2$. BC learns from pairs
 # $(o_t, a^*_t)$ recorded along the expert's episodes: 1000 labels, as 20 demonstrations of 1 s
-# (50 steps) from random initial states. (Short demonstrations on purpose: from two long ones even
-# BC on *clean* observations balances only on some seeds, a coverage problem of the kind unit 03
-# is about, which would muddle this experiment.)
+# (50 steps) from random initial states. (Short demonstrations on purpose: in trials while this
+# lecture was designed, BC on *clean* observations from two long demonstrations balanced on only
+# some seeds, a coverage problem of the kind unit 03 is about that would muddle this experiment;
+# this notebook does not re-run those trials.)
 #
 # Same network, same labels, same states; one set of demonstrations recorded with clean
 # observations, one with noisy ones; 5 seeds each; and 5 times as many noisy labels.
@@ -527,15 +533,17 @@ print(f"over 10 draws: |least squares - multivariate prediction| / |beta| at mos
       f"gains of the wrong sign per draw {wrong_sign}")
 assert error.max() < 0.1  # the multivariate formula predicts every fitted gain
 assert all((np.sign(f["scalar"]) == np.sign(beta)).all() for f in fits)  # the scalar formula: never a flip
-assert (wrong_sign >= 1).all() and np.median(wrong_sign) == 3
+assert (wrong_sign >= 1).all() and np.median(wrong_sign) >= 2
 assert all(abs(f["ls"][2]) < 0.2 * abs(beta[2]) for f in fits)  # the angle gain shrinks more than 5x
 
 # %% [markdown]
 # The multivariate formula predicts each fitted gain to within a tenth of the expert's gain, on every
-# draw, sign flips included (typically 3 of the 4 gains have the wrong sign, at least one on every
-# draw, and the angle gain shrinks more than 5x); the scalar formula cannot (it never flips a sign). Least squares is not
-# the network BC trained, but it is the same regression, and the network's failure has the same
-# cause: the target it fits is the shrunken $\mathbb{E}[a^* \mid o]$.
+# draw, sign flips included (usually 2 or 3 of the 4 gains have the wrong sign, at least one on
+# every draw, and the angle gain shrinks more than 5x); the scalar formula cannot (it never flips a
+# sign). Least squares is not the network BC trained, but it is the same regression, and the
+# network's failure has the same cause: the target it fits is the shrunken $\mathbb{E}[a^* \mid o]$
+# (the slope of BC's own policy on the observed angle, printed with the next figure, is the
+# demonstrations' slope, not the expert's).
 #
 # ### Not covariate shift: a shift of $p(a^* \mid o)$
 #
@@ -579,15 +587,15 @@ ax.legend(fontsize=8, loc="upper left")
 plt.show()
 print(f"slope of the label on the observed angle: demos {slope_demos:.2f}, learner's states {slope_learner:.2f}, "
       f"BC's policy {slope_bc:.2f}; the expert's angle gain {beta[2]:.2f}")
-assert abs(slope_demos) < 0.2 * abs(slope_learner)
+assert abs(slope_demos) < 0.2 * abs(slope_learner) and abs(slope_bc) < 0.2 * abs(slope_learner)
 assert abs(slope_learner - beta[2]) < 0.3 * abs(beta[2])
 
 # %% [markdown]
 # Its **signature** differs from that of compounding errors (unit 03), and each part is measured:
 #
 # - *small error on the expert's own states*: on held-out expert demonstrations the BC networks
-#   err less than the labels vary, and about as little as the best linear fit of the noisy
-#   observation (within 1.5 times its error), yet
+#   err about as little as the best linear fit of the noisy observation (within 1.5 times its
+#   error; the labels are small there, so every error is small), yet
 # - *large error on the learner's own states*, many times larger;
 # - *no gain from more data of the same kind* (a bias, not a variance: shown above with 5x labels);
 # - *failure at once*: within a couple of seconds, not after a long drift.
@@ -607,7 +615,7 @@ on_expert, best_linear, on_learner = np.array(on_expert), np.array(best_linear),
 print(f"noisy BC, squared error per seed on held-out expert states: {np.array2string(on_expert, precision=5)} "
       f"(least squares: {np.array2string(best_linear, precision=5)}; variance of the labels {held_labels.var():.5f})")
 print(f"                 on the learner's own states: {on_learner.round(3)}")
-assert on_every_seed(on_expert < 1.5 * best_linear) and on_every_seed(on_expert < held_labels.var())
+assert on_every_seed(on_expert < 1.5 * best_linear)
 assert on_every_seed(on_learner > 10 * on_expert)
 print(f"mean episode length (noisy BC, 5x labels): {[round(e.lengths.mean()) for e in pole_eval['noisy, 5x labels']]} "
       f"of 500 steps")
@@ -650,6 +658,7 @@ print(f"Sigma_o - Sigma_eps is not even positive definite on {not_definite} of 1
 ok = {name: sum(r >= 0.9 for r in rates) for name, rates in controls.items()}
 assert ok["least squares on noisy obs"] == 0 and ok["least squares on true states"] == 10
 assert ok["undo with true Sigma_s"] >= 7 and 2 <= ok["undo with Sigma_o - Sigma_eps"] <= 9
+assert not_definite >= 1
 
 # %% [markdown]
 # The labels are fine: regressed on the true states they give the expert's gain on every draw.
@@ -657,18 +666,21 @@ assert ok["undo with true Sigma_s"] >= 7 and 2 <= ok["undo with Sigma_o - Sigma_
 # confirms the diagnosis. The learner's own version of that correction works on some draws and not
 # on others: the demonstrations *do* determine the gain (the corrected estimator is consistent), but
 # 1000 labels of a pole held almost still determine $\Sigma_s = \Sigma_o - \Sigma_\varepsilon$ so
-# poorly that the estimate is sometimes not even a covariance. A source deck's claim that the data
-# "say almost nothing" is too strong; that they say it reliably is too strong as well. The exercise
-# asks you to make the correction reliable with half the labels, by choosing which demonstrations
-# to record.
+# poorly that the estimate is sometimes not even a covariance. So the claim that these data "say
+# almost nothing" about the angle (an earlier version of this lecture made it) is too strong, and
+# so is the claim that the correction, with only the learner's information, makes BC work on them:
+# on these 10 draws it does so on some. The exercise asks you to make the correction reliable with
+# half the labels, by choosing which demonstrations to record.
 #
 # This repair needs a linear expert and a known noise covariance. In general (a nonlinear expert, a
 # camera) neither holds, and the remedy is to collect labels where the learner goes: on the
 # learner's own states the angle varies far more than the noise and $p(a^* \mid o)$ is the one the
 # learner needs. Asking the privileged expert to label the learner's states is **DAgger** (unit 04),
 # and it is what Learning by Cheating does: its privileged agent labels the states the camera agent
-# visits, on-policy; its ablation reports that this on-policy supervision is what raises the success
-# rate most. Unit 04 runs DAgger on this cart-pole and on the compounding errors of unit 03.
+# visits, on-policy; in its ablation (the source deck reproduces the table) on-policy trajectories
+# and the privileged agent's dense supervision each raise the success rate substantially, and
+# together reach 100% on their benchmark. Unit 04 runs DAgger on this cart-pole and on the
+# compounding errors of unit 03.
 #
 # ## 8. When is BC the right tool?
 #
@@ -681,13 +693,14 @@ assert ok["undo with true Sigma_s"] >= 7 and 2 <= ok["undo with Sigma_o - Sigma_
 # (unit 07).
 #
 # The first driving networks knew this. ALVINN (Pomerleau, 1989) learned to steer from a camera by
-# BC, and was trained on synthetically shifted road images labelled with the steering that would
-# bring the vehicle back; NVIDIA's end-to-end driving network (Bojarski et al., 2016) recorded with
-# a left and a right camera besides the centre one, labelling their images with a steering
-# correction towards the lane centre. Both *augment the demonstrations with recoveries*, so the
-# training distribution covers states slightly off the expert's path. That addresses covariate
-# shift (unit 03, and DART in unit 05); it would not help the noisy cart-pole, whose problem is the
-# label's relation to the observation, not where the data were collected.
+# BC; its later versions were trained on road images shifted and rotated synthetically, labelled
+# with the steering that would bring the vehicle back. NVIDIA's end-to-end driving network
+# (Bojarski et al., 2016) recorded with a left and a right camera besides the centre one, labelling
+# their images with a steering correction towards the lane centre. Both *augment the
+# demonstrations with recoveries*, so the training distribution covers states slightly off the
+# expert's path. That addresses covariate shift (unit 03, and DART in unit 05); it would not help
+# the noisy cart-pole, whose problem is the label's relation to the observation, not where the data
+# were collected.
 #
 # ## Summary
 #

@@ -76,7 +76,8 @@ tiny_pi = np.array([[0.6, 0.4],
 # %% [markdown]
 # ## 1. The log-likelihood of a trajectory
 #
-# $$\log p_\pi(\xi) = \log p_0(s_0) + \sum_{t=0}^{T-1} \Big[\log \pi_t(a_t \mid s_t) + \log P(s_{t+1} \mid s_t, a_t)\Big]$$
+# $$\log p_\pi(\xi) = \log p_0(s_0)
+#   + \sum_{t=0}^{T-1} \Big[\log \pi_t(a_t \mid s_t) + \log P(s_{t+1} \mid s_t, a_t)\Big]$$
 #
 # Accept a stationary `(S, A)` policy (then $\pi_t = \pi$ for every $t$) and a time-indexed
 # `(T, S, A)` one; one trajectory (result of shape `()`) or a batch (shape `(n,)`, also for
@@ -444,7 +445,8 @@ states = np.array([[0, 1, 1], [0, 0, 1]])
 actions = np.array([[1, 0], [0, 1]])
 got = quietly(bc_counting, states, actions, 3, 2, time_indexed=True)
 assert_shape(got, (2, 3, 2), name="time-indexed bc_counting policy (T, S, A)")
-assert_close(got[0], [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], rtol=1e-12, name="step 0 (state 0: one of each; 1, 2 unvisited)")
+assert_close(got[0], [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], rtol=1e-12,
+             name="step 0 (state 0: one of each; 1, 2 unvisited)")
 assert_close(got[1], [[0.0, 1.0], [1.0, 0.0], [0.5, 0.5]], rtol=1e-12, name="step 1")
 got_one = quietly(bc_counting, states[1], actions[1], 3, 2, time_indexed=True)
 assert_close(got_one, [[[1, 0], [0.5, 0.5], [0.5, 0.5]], [[0, 1], [0.5, 0.5], [0.5, 0.5]]], rtol=1e-12,
@@ -565,7 +567,8 @@ _actions = np.array([[0, 2, 1], [1, 1, 2], [2, 0, 0]])
 _pi = np.array([[0.2, 0.3, 0.5], [0.1, 0.1, 0.8], [0.5, 0.25, 0.25]])
 _exp = (3 / 9) * ((2 / 3) * math.log((2 / 3) / 0.3) + (1 / 3) * math.log((1 / 3) / 0.5)) \
     + (1 / 9) * math.log(1 / 0.8) \
-    + (5 / 9) * ((3 / 5) * math.log((3 / 5) / 0.5) + (1 / 5) * math.log((1 / 5) / 0.25) + (1 / 5) * math.log((1 / 5) / 0.25))
+    + (5 / 9) * ((3 / 5) * math.log((3 / 5) / 0.5) + (1 / 5) * math.log((1 / 5) / 0.25)
+                 + (1 / 5) * math.log((1 / 5) / 0.25))
 assert_close(quietly(bc_expected_kl, _pi, _states, _actions), _exp, rtol=1e-12, name="hidden: a 3-state hand example")
 ### END HIDDEN TESTS
 
@@ -603,7 +606,8 @@ def check_decomposition(seed, S, A, T, time_indexed):
         pi = M.random_policy(mdp, rng=rng, time_indexed=time_indexed)
         got = quietly(bc_expected_kl, pi, states, actions)
         assert_close(got, (nll_terms(pi, states, actions) - floor) / m, rtol=1e-9, atol=1e-12,
-                     name=f"expected KL = (NLL(pi) - NLL(counted)) / M ({'time-indexed' if time_indexed else 'stationary'})")
+                     name=f"expected KL = (NLL(pi) - NLL(counted)) / M "
+                          f"({'time-indexed' if time_indexed else 'stationary'})")
 
 
 check_decomposition(0, 4, 3, 5, time_indexed=False)
@@ -693,6 +697,8 @@ def check_gradient(seed, S, A, T, n):
 check_gradient(0, 3, 2, 4, 10)
 check_gradient(1, 4, 3, 3, 1)  # a batch of one
 value, grad = quietly(softmax_log_likelihood_gradient, np.zeros((3, 2)), np.array([0, 1, 1]), np.array([1, 0]))
+assert_shape(value, (), name="L (one number)")
+assert_dtype(grad, "float64", name="gradient")
 assert_close(value, math.log(0.5), rtol=1e-12, name="one trajectory, uniform policy: L = log 1/2")
 assert_close(grad, [[-0.25, 0.25], [0.25, -0.25], [0.0, 0.0]], rtol=1e-12, name="one trajectory: (N(s,b) - N(s)/2) / 2")
 ### BEGIN HIDDEN TESTS
@@ -743,7 +749,7 @@ assert_close(_grad[_unv], 0.0, atol=0, name="hidden: unvisited states have zero 
 
 # %%
 import os  # noqa: E402
-import sys  # noqa: E402  (sys.executable: this notebook's own Python, the course's environment)
+import sys  # noqa: E402, F401  (sys.executable: this notebook's own Python, the course's environment)
 
 if "NBGRADER_EXECUTION" not in os.environ:  # never inside the autograder (it would grade itself)
     print("To grade this notebook: save it, remove the '# ' in front of the next line, run this cell.")

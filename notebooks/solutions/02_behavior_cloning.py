@@ -121,7 +121,8 @@ checks.assert_close(checks.quietly(gaussian_nll, mean[:1], log_std[:1], act[:1])
                     name="gaussian_nll of a batch of one, shape (1,)")
 shared = torch.tensor([-1.0, 0.5, 0.0])
 mean3, act3 = torch.randn(4, 3, generator=gen), torch.randn(4, 3, generator=gen)
-checks.assert_close(checks.quietly(gaussian_nll, mean3, shared, act3), normal_nll_float64(mean3, shared.expand(4, 3), act3),
+checks.assert_close(checks.quietly(gaussian_nll, mean3, shared, act3),
+                    normal_nll_float64(mean3, shared.expand(4, 3), act3),
                     rtol=1e-5, atol=1e-5, name="gaussian_nll with log_std of shape (act_dim,) = (3,)")
 # one sample at its mean with unit std: the NLL is d/2 log(2 pi), here d = 2
 checks.assert_close(checks.quietly(gaussian_nll, torch.zeros(1, 2), torch.zeros(1, 2), torch.zeros(1, 2)),
@@ -286,10 +287,11 @@ cpu = time.process_time() - start
 assert isinstance(policy, torch.nn.Module), f"train_bc must return a torch module, got {type(policy).__name__}"
 nll = held_out_nll(policy, held_out)
 result = checks.quietly(evaluate, ENV, policy, 50, seed=200_000)
-print(f"train_bc: {cpu:.2f} s of CPU; held-out NLL of the expert's labels {nll:.3f} nats; BC: {result}")
+print(f"held-out NLL of the expert's labels {nll:.3f} nats; BC: {result}")  # (CPU time varies: not printed)
 assert nll <= -2.0, (
-    f"held-out NLL {nll:.3f} > -2.0 nats: the policy has not learned the expert's labels and their spread. Does it "
-    "train on the labels (not the executed actions), on the right (obs, label) pairs, with your gaussian_nll, long enough?")
+    f"held-out NLL {nll:.3f} > -2.0 nats: the policy has not learned the expert's labels and their spread. "
+    "Does it train on the labels (not the executed actions), on the right (obs, label) pairs, with your "
+    "gaussian_nll, long enough?")
 assert result.success_rate >= 0.8, (
     f"BC reached {100 * result.success_rate:.0f}% success, needs >= 80%. Does it train on the expert's labels?")
 assert cpu <= 5.0, f"train_bc took {cpu:.1f} s of CPU, the budget is 5 s: fewer steps or a smaller network"
@@ -301,7 +303,8 @@ cpu = time.process_time() - start
 nll = held_out_nll(hidden_policy, rollout(ENV, NOVICE, 10, seed=61_000, expert=EXPERT))
 result = checks.quietly(evaluate, ENV, hidden_policy, 50, seed=300_000)
 assert nll <= -2.0, f"on other demonstrations and seeds: held-out NLL {nll:.3f} > -2.0 nats"
-assert result.success_rate >= 0.8, f"on other demonstrations and seeds BC reached {100 * result.success_rate:.0f}% success"
+assert result.success_rate >= 0.8, \
+    f"on other demonstrations and seeds BC reached {100 * result.success_rate:.0f}% success"
 assert cpu <= 5.0, f"on other demonstrations train_bc took {cpu:.1f} s of CPU, the budget is 5 s"
 ### END HIDDEN TESTS
 
@@ -332,7 +335,8 @@ assert not same(first, other), "train_bc with another seed must give other weigh
 ### BEGIN HIDDEN TESTS
 first = weights(checks.quietly(train_bc, demos[5:7], seed=11, steps=4))
 assert same(first, weights(checks.quietly(train_bc, demos[5:7], seed=11, steps=4))), "hidden: same seed, same weights"
-assert not same(first, weights(checks.quietly(train_bc, demos[5:7], seed=12, steps=4))), "hidden: other seed, other weights"
+assert not same(first, weights(checks.quietly(train_bc, demos[5:7], seed=12, steps=4))), \
+    "hidden: other seed, other weights"
 ### END HIDDEN TESTS
 
 # %% [markdown]
@@ -398,12 +402,15 @@ labels = 3.0 + obs @ np.array([[2.0], [-1.0]])  # (4, 1)
 gain, bias = checks.quietly(corrected_fit, obs, labels, np.array([0.5, 0.5]))
 checks.assert_shape(gain, (1, 2), name="gain (act_dim, obs_dim)")
 checks.assert_shape(bias, (1,), name="bias (act_dim,)")
+checks.assert_dtype(gain, "float64", name="gain")
+checks.assert_dtype(bias, "float64", name="bias")
 checks.assert_close(gain, [[4.0, -2.0]], rtol=1e-12, atol=1e-12, name="gain of the hand example (moments with 1/N)")
 checks.assert_close(bias, [3.0], rtol=1e-12, atol=1e-12, name="bias of the hand example")
 # the same noise as a covariance matrix, and a second action dimension
 labels2 = np.c_[labels, -obs[:, 0]]  # (4, 2): the second label is -o_0
 gain, bias = checks.quietly(corrected_fit, obs, labels2, np.diag([0.25, 0.25]))
-checks.assert_close(gain, [[4.0, -2.0], [-2.0, 0.0]], rtol=1e-12, atol=1e-12, name="gain with a covariance and act_dim = 2")
+checks.assert_close(gain, [[4.0, -2.0], [-2.0, 0.0]], rtol=1e-12, atol=1e-12,
+                    name="gain with a covariance and act_dim = 2")
 checks.assert_close(bias, [3.0, 0.0], rtol=1e-12, atol=1e-12, name="bias with act_dim = 2")
 # no noise: exactly ordinary least squares with an intercept
 rng = np.random.default_rng(0)
@@ -414,7 +421,8 @@ gain, bias = checks.quietly(corrected_fit, x, y, np.zeros(3))
 checks.assert_close(gain, coef[:3].T, rtol=1e-9, atol=1e-12, name="gain with zero noise (= least squares)")
 checks.assert_close(bias, coef[3], rtol=1e-9, atol=1e-12, name="bias with zero noise (= least squares)")
 ### BEGIN HIDDEN TESTS
-_obs = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+_obs = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0],
+                 [0.0, 0.0, -1.0]])
 _obs = _obs + [1.0, 2.0, 3.0]  # a non-zero mean: the bias must absorb it
 _g = np.array([[1.0, 2.0, -3.0], [0.5, 0.0, 1.0]])
 _labels = (_obs - [1.0, 2.0, 3.0]) @ _g.T + [-1.0, 4.0]
@@ -529,7 +537,8 @@ def check_rules(demos, seed):
     assert n_labels <= 500, f"{n_labels} labelled steps: the budget is 500"
     seeds = [t.seed for t in demos]
     assert len(set(seeds)) == len(seeds) and min(seeds) >= seed and max(seeds) < seed + 100_000, \
-        f"episodes must use distinct env seeds from seed={seed} on (rollout(..., seed=seed)), got {sorted(seeds)[:5]}..."
+        f"episodes must use distinct env seeds from seed={seed} on (rollout(..., seed=seed)), got " \
+        f"{sorted(seeds)[:5]}..."
     for t in demos:
         assert t.label is not None, "record the expert's labels: rollout(..., expert=EXPERT_POLE)"
         checks.assert_close(t.label, EXPERT_POLE(t.state[:-1]), rtol=1e-5, atol=1e-6,
@@ -581,7 +590,7 @@ assert sum(_r >= 0.9 for _r in _rates) >= 2, (
 
 # %%
 import os  # noqa: E402
-import sys  # noqa: E402  (sys.executable: this notebook's own Python, the course's environment)
+import sys  # noqa: E402, F401  (sys.executable: this notebook's own Python, the course's environment)
 
 if "NBGRADER_EXECUTION" not in os.environ:  # never inside the autograder (it would grade itself)
     print("To grade this notebook: save it, remove the '# ' in front of the next line, run this cell.")

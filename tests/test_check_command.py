@@ -79,7 +79,9 @@ def test_the_grade_cell_uncommented_grades_its_own_saved_notebook(tmp_path):
 
     assignment = ASSIGNMENTS[0]
     path = _solved(tmp_path, assignment, uncomment=True)
-    runner = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(grade_cell(read_nb(path)).source)])
+    (source,) = [c.source for c in read_nb(path).cells if c.cell_type == "code" and "-m il_course grade" in c.source]
+    assert '    !"{sys.executable}" -m il_course grade' in source  # the line as a student uncomments it
+    runner = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)])
     runner.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     NotebookClient(runner, timeout=600, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()

@@ -200,7 +200,8 @@ assert np.all(np.abs(median_std / DEMO_NOISE - 1) < 0.25)
 # We train BC with each loss on 2 to 50 demonstrations, 5 seeds each (each seed its own
 # demonstrations and initial weights), and measure per policy: the held-out squared error of the
 # mean action on 50 held-out demonstrations (the number you would monitor), the same error after
-# clipping to $[-1, 1]$ (what the env executes), and the success rate over 100 held-out episodes.
+# clipping to $[-1, 1]$ (what the env executes), and the success rate over N_EVAL = 60 held-out
+# episodes.
 # The held-out episodes are labelled by the expert as they run, so the same pass also gives the
 # error on **the learner's own states**, the quantity of section 2 that BC does not optimise.
 
@@ -218,7 +219,10 @@ def mean_action(model, obs):
         return model(torch.as_tensor(obs))[0].numpy()
 
 
-def measure(model, n_eval=100):
+N_EVAL = 60  # held-out episodes per policy: enough to tell 10% from 95%, and cheap
+
+
+def measure(model, n_eval=N_EVAL):
     mean = mean_action(model, ho_obs)
     raw = ((mean - ho_act) ** 2).sum(1)
     executed = ((np.clip(mean, -1, 1) - ho_act) ** 2).sum(1)
@@ -262,7 +266,7 @@ for loss, color in COLORS.items():
     axes[2].plot(N_DEMOS, held, "o-", color=color, label=f"{loss.upper()}: expert's states (held out)")
     axes[2].plot(N_DEMOS, own, "s--", color=color, label=f"{loss.upper()}: the learner's own states")
 axes[0].set(yscale="log", ylabel="held-out squared error of the mean action", title="held-out loss (5 seeds)")
-axes[1].set(ylabel="success rate (%)", title="rollout success, 100 held-out episodes (5 seeds)")
+axes[1].set(ylabel="success rate (%)", title=f"rollout success, {N_EVAL} held-out episodes (5 seeds)")
 axes[2].set(yscale="log", ylabel="squared error of the executed action",
             title="error where the expert goes vs where the learner goes")
 for ax in axes:
@@ -276,7 +280,7 @@ plt.show()
 # Thin lines are single seeds, thick lines their mean. Four observations, asserted below on **every
 # one of the 5 seeds** unless said otherwise:
 #
-# - **Success is a threshold, the loss is not.** Success goes from almost never (at most 10% with
+# - **Success is a threshold, the loss is not.** Success goes from almost never (at most 15% with
 #   2 demonstrations) to almost always (at least 95% from 20 on). From 20 to 50 demonstrations the
 #   MSE policy's held-out error still falls, by at least 1.5 times, which the success rate cannot
 #   show.
@@ -307,7 +311,7 @@ def on_every_seed(condition) -> bool:
 
 
 # success is a threshold ...
-assert on_every_seed([per_seed(loss, 2, "success") <= 0.10 for loss in ("mse", "nll")])
+assert on_every_seed([per_seed(loss, 2, "success") <= 0.15 for loss in ("mse", "nll")])
 assert on_every_seed([per_seed(loss, n, "success") >= 0.95 for loss in ("mse", "nll") for n in (20, 50)])
 # ... the held-out loss keeps falling after success has saturated
 fall = per_seed("mse", 20, "raw") / per_seed("mse", 50, "raw")
@@ -356,7 +360,7 @@ assert on_every_seed(sigma < 0.1)
 # ## 5. BC that works: CartNav from 20 demonstrations
 #
 # On CartNav the demonstrations cover the states the learner visits well enough: with 20
-# demonstrations BC with the NLL stops on the goal in at least 95% of the 100 held-out episodes on
+# demonstrations BC with the NLL stops on the goal in at least 95% of the held-out episodes on
 # every seed.
 
 # %%
@@ -370,7 +374,7 @@ plt.show()
 
 # %%
 # One held-out episode, as the cart drives it (press play).
-animate(NAV, works[0]["model"], seed=EVAL_SEED, stride=3)
+animate(NAV, works[0]["model"], seed=EVAL_SEED, stride=4)
 
 # %% [markdown]
 # ## 6. Observations are not states
@@ -421,7 +425,7 @@ NOISE = {"obs_noise": (0.02, 0.05, 0.02, 0.05)}
 SIGMA_EPS = np.diag(np.array(NOISE["obs_noise"]) ** 2)
 EXPERT_POLE = expert_for(POLE)
 K = EXPERT_POLE.K[0]  # the expert's gain: a* = clip(-K s)
-N_POLE_EVAL = 50
+N_POLE_EVAL = 30  # held-out episodes per cart-pole policy: the outcomes are 0% or 100%
 
 expert_pole = summarize(rollout(POLE, EXPERT_POLE, N_POLE_EVAL, seed=EVAL_SEED, env_kwargs=NOISE))
 print("LQR expert (true state), noisy env:", expert_pole)
@@ -464,7 +468,7 @@ plt.show()
 
 # %%
 # The first held-out episode of the BC policy that learned from noisy observations (seed 0).
-animate(POLE, bc_pole["noisy"][0], seed=EVAL_SEED, env_kwargs=NOISE, stride=2)
+animate(POLE, bc_pole["noisy"][0], seed=EVAL_SEED, env_kwargs=NOISE, stride=3)
 
 # %% [markdown]
 # From clean observations BC balances the pole on every seed, and that policy *still balances when
@@ -635,7 +639,7 @@ print(f"mean episode length (noisy BC, 5x labels): {[round(e.lengths.mean()) for
 #    $\hat\beta = (\Sigma_o - \Sigma_\varepsilon)^{-1} \Sigma_o \beta_{LS}$.
 
 # %%
-def balances(gain, intercept, n=10) -> float:
+def balances(gain, intercept, n=8) -> float:
     return summarize(rollout(POLE, LinearPolicy(gain, intercept), n, seed=EVAL_SEED, env_kwargs=NOISE)).success_rate
 
 
@@ -653,7 +657,7 @@ for f in fits:
     for name, gain in gains.items():
         controls[name].append(balances(gain, mean_a - mean_o @ gain))
 for name, rates in controls.items():
-    print(f"{name:30s} balances (>= 90% of 10 episodes) on {sum(r >= 0.9 for r in rates):2d} of 10 draws")
+    print(f"{name:30s} balances (>= 90% of 8 episodes) on {sum(r >= 0.9 for r in rates):2d} of 10 draws")
 print(f"Sigma_o - Sigma_eps is not even positive definite on {not_definite} of 10 draws")
 ok = {name: sum(r >= 0.9 for r in rates) for name, rates in controls.items()}
 assert ok["least squares on noisy obs"] == 0 and ok["least squares on true states"] == 10

@@ -245,7 +245,9 @@ def fit(model: nn.Module, data: Sequence, loss_fn: Callable[..., torch.Tensor] |
         raise ValueError(f"lr must be positive, got {lr}")
 
     gen = torch.Generator().manual_seed(int(seed))
-    opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay)
+    # _Adam is torch.optim.Adam bit for bit without its first-step import of torch._dynamo (~1.2 s)
+    opt = (_Adam(model.parameters(), lr=lr) if weight_decay == 0
+           else torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay))
     losses = np.empty(total)
     model.train()
     with one_thread(), tqdm(total=total, desc=desc, disable=not progress, leave=False,
@@ -391,7 +393,7 @@ class _Adam:
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
         self.steps = 0
 
-    def zero_grad(self) -> None:
+    def zero_grad(self, set_to_none: bool = True) -> None:
         for p in self.params:
             p.grad = None
 

@@ -219,3 +219,26 @@ def test_ensemble_forward_mixed_losses_and_errors():
         GaussianMLPEnsemble([mlp(2, 1)])
     with pytest.raises(ValueError, match="k must be an int in \\[0, 3\\]"):
         ensemble.member(4)
+
+
+def test_fit_takes_the_same_steps_as_torch_adam():
+    """fit's optimizer is torch.optim.Adam bit for bit (without its torch._dynamo import)."""
+    gen = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(300, 3, generator=gen), torch.randn(300, 2, generator=gen)
+    a, b = gaussian_mlp(3, 2, hidden=(16,), seed=4), gaussian_mlp(3, 2, hidden=(16,), seed=4)
+    fit(a, (obs, act), steps=30, batch_size=64, lr=3e-3, seed=2, progress=False)
+    opt = torch.optim.Adam(b.parameters(), lr=3e-3)
+    perm_gen, pos = torch.Generator().manual_seed(2), 0
+    perm = torch.randperm(300, generator=perm_gen)
+    b.train()
+    for _ in range(30):
+        if pos + 64 > 300:
+            perm, pos = torch.randperm(300, generator=perm_gen), 0
+        idx = perm[pos : pos + 64]
+        pos += 64
+        loss = ((b(obs[idx])[0] - act[idx]) ** 2).mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    for p, q in zip(a.parameters(), b.parameters()):
+        assert torch.equal(p, q)

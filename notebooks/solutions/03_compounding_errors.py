@@ -29,9 +29,12 @@
 # 1 for every action but the expert's. Use numpy; no Python loop over states or actions is
 # needed (a loop over $t$ is fine, except in part 4).
 #
-# Check your work: run every cell; a test cell that finishes without an error has passed. Hidden
-# tests run only when the notebook is graded (`python -m il_course grade 03_compounding_errors.ipynb`),
-# on other MDPs, policies and parameters: solve the problem, not the examples.
+# Check your work: run every cell; a test cell that finishes without an error has passed. Some tests
+# are hidden and run only when the notebook is graded, on other MDPs, policies and parameters: solve the
+# problem, not the examples. To grade the notebook as the autograder will, hidden tests included,
+# save it and run `make check NB=exercises/03_compounding_errors/03_compounding_errors.ipynb` in a terminal in the course
+# folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
+# course's environment; those two always are).
 
 # %% locked id=setup
 import math
@@ -674,3 +677,19 @@ for _eps, _r, _eo, _T in [(1e-3, 0.0, 1.0, 10**12), (1e-3, 0.2, 1.0, 10**12), (0
     assert_close(tightrope_cost(_eps, _T, recovery=_r, eps_off=_eo), _chain_cost(_eps, _T, _r, _eo), rtol=1e-7,
                  name=f"hidden: eps={_eps}, recovery={_r}, eps_off={_eo}, T={_T}")
 ### END HIDDEN TESTS
+
+
+# %% [markdown]
+# ## Check your work
+#
+# Save the notebook (Ctrl+S), remove the `# ` in front of the `!` line in the next cell, and run
+# the cell: it grades the saved file exactly as the autograder will, hidden tests included where
+# the course has them (about a minute). The autograder itself never runs that line.
+
+# %%
+import os  # noqa: E402
+import sys  # noqa: E402, F401  (sys.executable: this notebook's own Python, the course's environment)
+
+if "NBGRADER_EXECUTION" not in os.environ:  # never inside the autograder (it would grade itself)
+    print("To grade this notebook: save it, remove the '# ' in front of the next line, run this cell.")
+    # !"{sys.executable}" -m il_course grade 03_compounding_errors.ipynb

@@ -33,9 +33,12 @@
 # Return numpy `float64` arrays. The autograder counts a test cell that prints a warning as failed,
 # and some tests turn warnings into errors: compute without overflow, `log(0)` or `0 / 0`.
 #
-# Check your work: run every cell; a test cell that finishes without an error has passed. Hidden
-# tests run when the notebook is graded (`python -m il_course grade 08_maxent_irl.ipynb`), on other
-# MDPs, rewards, horizons and seeds. The whole notebook takes a few seconds.
+# Check your work: run every cell; a test cell that finishes without an error has passed. Some tests
+# are hidden and run only when the notebook is graded, on other MDPs, rewards, horizons and seeds: solve the
+# problem, not the examples. To grade the notebook as the autograder will, hidden tests included,
+# save it and run `make check NB=exercises/08_maxent_irl/08_maxent_irl.ipynb` in a terminal in the course
+# folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
+# course's environment; those two always are).
 
 # %% locked id=setup
 import dataclasses
@@ -674,3 +677,19 @@ for step in range(3000):
         break
     theta = theta + 0.2 * g
 print(f"{step} steps: theta = {np.round(theta, 3)} (true {theta_true}), largest |feature gap| {np.abs(g).max():.1e}")
+
+
+# %% [markdown]
+# ## Check your work
+#
+# Save the notebook (Ctrl+S), remove the `# ` in front of the `!` line in the next cell, and run
+# the cell: it grades the saved file exactly as the autograder will, hidden tests included where
+# the course has them (about a minute). The autograder itself never runs that line.
+
+# %%
+import os  # noqa: E402
+import sys  # noqa: E402, F401  (sys.executable: this notebook's own Python, the course's environment)
+
+if "NBGRADER_EXECUTION" not in os.environ:  # never inside the autograder (it would grade itself)
+    print("To grade this notebook: save it, remove the '# ' in front of the next line, run this cell.")
+    # !"{sys.executable}" -m il_course grade 08_maxent_irl.ipynb

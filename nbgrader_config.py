@@ -1,4 +1,11 @@
-"""nbgrader configuration of the course (instructor side). See README.md, "For instructors"."""
+"""nbgrader configuration of the course (instructor side). See README.md, "For instructors", and
+docs/grading_security.md for how submissions are kept away from the grader and from their tests."""
+
+from nbconvert.preprocessors import ClearMetadataPreprocessor
+from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern, LimitOutput,
+                                    SaveAutoGrades)
+
+from il_course.sandbox import GuardedExecute, sandbox_requested
 
 c = get_config()  # noqa: F821  (injected by nbgrader)
 
@@ -16,3 +23,9 @@ c.ExecutePreprocessor.timeout = 120
 c.OverwriteCells.add_missing_cells = True
 # Student code must not be able to skip tests by clearing outputs; grading executes everything.
 c.ClearSolutions.code_stub = {"python": "# YOUR CODE HERE\nraise NotImplementedError()"}
+
+# Every submission runs in the grading kernel (its own cells in throw-away processes, the tests
+# out of their reach) inside an OS sandbox; IL_COURSE_SANDBOX=off drops the OS sandbox only.
+c.Autograde.autograde_preprocessors = [GuardedExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
+                                       SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
+c.GuardedExecute.sandbox = sandbox_requested()

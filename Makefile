@@ -46,22 +46,16 @@ html: $(STAMP)
 	$(VENV)/bin/jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=300 \
 	  --output-dir "$(HTML_DIR)" $(HTML_NOTEBOOKS)
 
-# Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv.
-# Already graded students are skipped; `make grade FORCE=1` grades everyone again. A submission
-# nbgrader cannot process (say, a corrupt notebook) does not stop the others: they are graded and
-# exported, and make fails at the end, pointing at nbgrader's log above.
+# Autograde everything in submitted/<student>/<assignment>/ into gradebook.db, export grades.csv
+# (its status column says graded, not submitted or not graded). Each submission runs in the grading
+# kernel inside a bubblewrap sandbox (docs/grading_security.md); where there is none, make grade
+# stops unless UNSANDBOXED=1. Already graded students are skipped; `make grade FORCE=1` grades
+# everyone again; TIMEOUT=seconds overrides a cell's time limit. A submission nbgrader cannot
+# process (say, a corrupt or renamed notebook) does not stop the others: they are graded and
+# exported, and make fails at the end, naming it.
 grade: $(STAMP)
-	@failed=""; for d in solutions/[0-9]*/; do a=$$(basename "$$d"); \
-	  if ls submitted/*/"$$a" >/dev/null 2>&1; then \
-	    echo "autograde $$a"; \
-	    $(NBGRADER) autograde "$$a" $(if $(FORCE),--force) || failed="$$failed $$a"; \
-	  fi; \
-	done; \
-	$(NBGRADER) export --to grades.csv || exit 1; \
-	echo "scores: grades.csv"; \
-	if [ -n "$$failed" ]; then \
-	  echo "error: some submissions of$$failed could not be graded (see the ERROR lines above)"; exit 1; \
-	fi
+	@PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m il_course grade-course $(if $(FORCE),--force) \
+	  $(if $(UNSANDBOXED),--unsandboxed) $(if $(TIMEOUT),--timeout $(TIMEOUT))
 
 feedback: $(STAMP)
 	@for d in solutions/[0-9]*/; do a=$$(basename "$$d"); \
@@ -77,3 +71,11 @@ bench: $(STAMP)
 
 clean:
 	rm -rf autograded feedback _build .pytest_cache
+
+# The student distribution of a graded class in $(STUDENT_DIST): lectures, exercises, il_course,
+# environment.txt, a student README and Makefile; no solutions/, hidden tests or mutants (the
+# build checks that nothing of them is in it).
+STUDENT_DIST ?= dist/student
+.PHONY: student-dist
+student-dist: $(STAMP)
+	$(PY) -m il_course student-dist --out "$(STUDENT_DIST)"

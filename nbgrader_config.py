@@ -1,11 +1,18 @@
 """nbgrader configuration of the course (instructor side). See README.md, "For instructors", and
 docs/grading_security.md for how submissions are kept away from the grader and from their tests."""
 
-from nbconvert.preprocessors import ClearMetadataPreprocessor
-from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern, LimitOutput,
-                                    SaveAutoGrades)
+import os
 
+import nbgrader
+from nbconvert.preprocessors import ClearMetadataPreprocessor, CSSHTMLHeaderPreprocessor
+from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, ClearOutput, DeduplicateIds, GetGrades,
+                                    IgnorePattern, LimitOutput, OverwriteKernelspec, SaveAutoGrades)
+
+from il_course.nbgrader_ext import (TEMPLATES, HideHiddenTests, OfflineMath, QuietOverwriteCells,
+                                    StatusCsvExportPlugin)
 from il_course.sandbox import GuardedExecute, sandbox_requested
+
+NBGRADER_TEMPLATES = os.path.join(os.path.dirname(nbgrader.__file__), "server_extensions", "formgrader", "templates")
 
 c = get_config()  # noqa: F821  (injected by nbgrader)
 
@@ -29,3 +36,13 @@ c.ClearSolutions.code_stub = {"python": "# YOUR CODE HERE\nraise NotImplementedE
 c.Autograde.autograde_preprocessors = [GuardedExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
                                        SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
 c.GuardedExecute.sandbox = sandbox_requested()
+
+# A test cell given to the student (hidden tests cut) is restored silently; an edited one with a warning.
+c.Autograde.sanitize_preprocessors = [ClearOutput, DeduplicateIds, OverwriteKernelspec, QuietOverwriteCells,
+                                      CheckCellMetadata]
+# Feedback: failure messages without the hidden tests' code, math as MathML (no CDN).
+c.GenerateFeedback.preprocessors = [GetGrades, HideHiddenTests, OfflineMath, CSSHTMLHeaderPreprocessor]
+c.HTMLExporter.template_name = "il_course_feedback"
+c.HTMLExporter.extra_template_basedirs = [TEMPLATES, NBGRADER_TEMPLATES]
+# Exported scores say who was graded; a student who submitted nothing has no score, not 0.
+c.ExportApp.plugin_class = StatusCsvExportPlugin

@@ -20,7 +20,31 @@ def main(argv: list[str] | None = None) -> int:
     grade.add_argument("--assignment", help="assignment name (default: from the notebook's name)")
     grade.add_argument("--course", help="course checkout (default: found from the notebook's path)")
     grade.add_argument("--json", action="store_true", help="print the result as JSON")
+    course = sub.add_parser("grade-course", help="autograde everything in submitted/ (what `make grade` runs)")
+    course.add_argument("--course", default=".", help="the course folder (default: here)")
+    course.add_argument("--force", action="store_true", help="grade already graded students again")
+    course.add_argument("--unsandboxed", action="store_true",
+                        help="grade without the OS sandbox (where there is none; see docs/grading_security.md)")
+    course.add_argument("--timeout", type=int, help="seconds a cell may run (default: nbgrader_config.py)")
+    dist = sub.add_parser("student-dist", help="build the student distribution (no solutions, hidden tests, mutants)")
+    dist.add_argument("--out", default="dist/student", help="where to build it (emptied first)")
+    dist.add_argument("--course", default=".", help="the course checkout (default: here)")
     args = parser.parse_args(argv)
+
+    if args.command == "grade-course":
+        from il_course.grading import grade_course
+
+        return grade_course(args.course, force=args.force, unsandboxed=args.unsandboxed, timeout=args.timeout)
+    if args.command == "student-dist":
+        from il_course.distribution import build_student_distribution
+
+        try:
+            out = build_student_distribution(args.course, args.out)
+        except (FileNotFoundError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"student distribution: {out}")
+        return 0
 
     from il_course.grading import grade_notebook
 

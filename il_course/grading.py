@@ -135,17 +135,32 @@ def _failure(outputs: list) -> str | None:
     return None
 
 
+def _sandbox_env(sandbox: bool | None) -> str:
+    """IL_COURSE_SANDBOX for a grading run: "on" or "off". ``None``: on where the sandbox exists."""
+    from il_course.sandbox import sandbox_status
+
+    if sandbox is None:
+        sandbox = sandbox_status()[0]
+    return "on" if sandbox else "off"
+
+
 class Course:
     """A course folder of its own (copy of the real course's config and sources) with its own
-    gradebook: nothing here touches the instructor's gradebook or submissions."""
+    gradebook: nothing here touches the instructor's gradebook or submissions.
 
-    def __init__(self, root: Path, db_url: str):
+    Submissions run in the grading kernel inside the OS sandbox where it exists (``sandbox=None``,
+    the default), else in the grading kernel alone; ``sandbox=True`` / ``False`` forces either.
+    """
+
+    def __init__(self, root: Path, db_url: str, sandbox: bool | None = None):
         self.root = Path(root)
         self.db_url = db_url
+        self.sandbox = sandbox
 
     @classmethod
     def create(cls, root: str | os.PathLike, assignments: list[str], *,
-               course_root: str | os.PathLike | None = None, source: str = "solutions") -> Course:
+               course_root: str | os.PathLike | None = None, source: str = "solutions",
+               sandbox: bool | None = None) -> Course:
         """Make a course in ``root`` (emptied first) holding ``assignments`` copied from
         ``course_root/source`` (default: the real course's ``solutions/``), and release them."""
         course_root = find_course_root(course_root)
@@ -162,7 +177,7 @@ class Course:
                                         f"known: {', '.join(known) or 'none'}")
             shutil.copytree(src, root / "solutions" / name,
                             ignore=shutil.ignore_patterns(".ipynb_checkpoints", "__pycache__"))
-        course = cls(root, f"sqlite:///{root / 'gradebook.db'}")
+        course = cls(root, f"sqlite:///{root / 'gradebook.db'}", sandbox=sandbox)
         for name in assignments:
             course.nbgrader("generate_assignment", name, "--force")
         return course
@@ -173,6 +188,7 @@ class Course:
         env = {k: v for k, v in os.environ.items() if not k.startswith("NBGRADER")}
         # nbgrader shells out to `alembic`, and the kernel must be this environment's python
         env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
+        env["IL_COURSE_SANDBOX"] = _sandbox_env(self.sandbox)
         proc = subprocess.run(cmd, cwd=self.root, capture_output=True, text=True, env=env)
         if proc.returncode != 0:
             raise RuntimeError(f"`nbgrader {' '.join(args)}` failed with exit code "
@@ -268,3 +284,95 @@ def grade_notebook(path: str | os.PathLike, *, assignment: str | None = None,
         course = Course.create(Path(tmp) / "course", [assignment], course_root=root, source=source)
         grades = course.autograde(assignment, {"student": {name: submitted}})["student"]
     return grades[0], source
+
+
+def check_submissions(root: Path, assignment: str) -> tuple[list[str], list[str], list[str]]:
+    """Look at ``submitted/*/<assignment>/`` before grading: (students to grade, students who
+    submitted nothing, messages about submissions nbgrader would reject, naming the fix)."""
+    expected = sorted(p.name for p in (root / "solutions" / assignment).glob("*.ipynb"))
+    ok, empty, problems = [], [], []
+    for folder in sorted((root / "submitted").glob(f"*/{assignment}")):
+        if not folder.is_dir():
+            continue
+        student = folder.parent.name
+        found = sorted(p.name for p in folder.glob("*.ipynb"))
+        if any(name in found for name in expected):
+            ok.append(student)
+        elif not found:
+            empty.append(student)
+        else:
+            problems.append(f"{folder.relative_to(root)}/: found {', '.join(found)} but expected "
+                            f"{', '.join(expected)}; rename the notebook to {expected[0]} and grade again")
+    return ok, empty, problems
+
+
+def grade_course(root: str | os.PathLike = ".", *, force: bool = False, unsandboxed: bool = False,
+                 timeout: int | None = None, out=None) -> int:
+    """``make grade``: autograde every ``submitted/<student>/<assignment>/`` of the course in
+    ``root`` into its gradebook, in the sandbox, and export ``grades.csv``. Returns the exit code:
+    0 when everything was graded, 1 when some submissions could not be, 2 when grading did not
+    start (no sandbox and no opt-in)."""
+    from il_course.sandbox import sandbox_status
+
+    out = out or sys.stdout
+    root = Path(root).resolve()
+    available, why = sandbox_status()
+    if unsandboxed:
+        print("warning: grading WITHOUT the OS sandbox (UNSANDBOXED=1): submissions run in the grading "
+              "kernel with resource limits, but can read and write everything this user can (the "
+              "gradebook, solutions/, other submissions). See docs/grading_security.md.", file=out)
+    elif not available:
+        print(f"error: no sandbox to grade in: {why}.\n"
+              f"Install bubblewrap, or grade without the OS sandbox (submissions then run with your "
+              f"rights) with: make grade UNSANDBOXED=1. See docs/grading_security.md.", file=out)
+        return 2
+    else:
+        print(f"grading in the sandbox ({why})", file=out)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NBGRADER")}
+    env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
+    env["IL_COURSE_SANDBOX"] = "off" if unsandboxed else "on"
+    nbgrader = [sys.executable, "-m", "nbgrader"]
+    failed, problems, nothing = [], [], []
+    for source in sorted((root / "solutions").glob("[0-9]*/")):
+        assignment = source.name
+        students, empty, bad = check_submissions(root, assignment)
+        problems += bad
+        nothing += [f"{s}/{assignment}" for s in empty]
+        if empty:
+            _register_students(root, empty)
+        if not students:
+            continue
+        skip = sorted({p.parent.name for p in (root / "submitted").glob(f"*/{assignment}")} - set(students))
+        args = [*nbgrader, "autograde", assignment]
+        if force:
+            args.append("--force")
+        if skip:
+            args.append(f"--CourseDirectory.student_id_exclude={','.join(skip)}")
+        if timeout:
+            args.append(f"--ExecutePreprocessor.timeout={int(timeout)}")
+        print(f"autograde {assignment}", file=out, flush=True)
+        if subprocess.run(args, cwd=root, env=env).returncode != 0:
+            failed.append(assignment)
+    export = subprocess.run([*nbgrader, "export", "--to", "grades.csv"], cwd=root, env=env)
+    if export.returncode != 0:
+        print("error: nbgrader export failed (see above)", file=out)
+        return 1
+    print("scores: grades.csv", file=out)
+    for line in nothing:
+        print(f"not submitted: {line} (an empty folder)", file=out)
+    for line in problems:
+        print(f"error: {line}", file=out)
+    if failed:
+        print(f"error: some submissions of {' '.join(failed)} could not be graded (see the ERROR lines above)",
+              file=out)
+    return 1 if failed or problems else 0
+
+
+def _register_students(root: Path, students: list[str]) -> None:
+    """Put students into the course gradebook (so the export lists them as not submitted)."""
+    from nbgrader.api import Gradebook
+
+    db = root / "gradebook.db"
+    with Gradebook(f"sqlite:///{db}") as gb:
+        for student in students:
+            gb.update_or_create_student(student)

@@ -68,6 +68,7 @@ feedback: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_envs.py
 	$(PY) benchmarks/bench_notebooks.py
+	$(PY) benchmarks/bench_grading.py
 
 clean:
 	rm -rf autograded feedback _build .pytest_cache

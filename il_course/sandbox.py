@@ -40,6 +40,7 @@ from il_course.kernel import LIMITS_ENV, TRUSTED_ENV, cell_digest
 
 SANDBOX_ENV = "IL_COURSE_SANDBOX"  # "on" (the default) or "off" (the instructor's opt-out)
 UID_ENV = "IL_COURSE_SANDBOX_UID"
+BWRAP_ENV = "IL_COURSE_BWRAP"  # the bwrap program (default: bwrap on PATH)
 
 MiB, GiB = 2**20, 2**30
 # Per process. The kernel with numpy, torch and a small training run uses about 1.5 GiB of
@@ -59,7 +60,7 @@ def sandbox_status() -> tuple[bool, str]:
     """(available, why): whether bubblewrap can run a sandbox here, and the reason when not."""
     if not sys.platform.startswith("linux"):
         return False, f"the sandbox needs Linux (this is {sys.platform})"
-    bwrap = shutil.which("bwrap")
+    bwrap = _bwrap()
     if bwrap is None:
         return False, "bubblewrap is not installed (Debian/Ubuntu: apt-get install bubblewrap)"
     try:
@@ -71,6 +72,11 @@ def sandbox_status() -> tuple[bool, str]:
         return False, f"bubblewrap cannot create a sandbox here: {probe.stderr.strip()[:300]}"
     return True, "bubblewrap " + subprocess.run([bwrap, "--version"], capture_output=True,
                                                 text=True).stdout.strip().removeprefix("bubblewrap ")
+
+
+def _bwrap() -> str | None:
+    path = os.environ.get(BWRAP_ENV) or shutil.which("bwrap")
+    return path if path and os.access(path, os.X_OK) else None
 
 
 def _namespace_args(bwrap: str) -> list[str]:
@@ -202,7 +208,7 @@ class SandboxKernelManager(GuardedKernelManager):
         cwd = self._cwd or os.getcwd()
         disk = os.path.join(self._private, "disk")
         os.makedirs(disk, exist_ok=True)
-        args = _namespace_args(shutil.which("bwrap"))
+        args = _namespace_args(_bwrap())
         mounts: list[tuple[str, ...]] = []
         if root:  # one tmpfs with a byte and a file-count quota, mounted by the wrapper below
             mounts += [("--bind", os.path.join(disk, "tmp"), "/tmp"), ("--bind", os.path.join(disk, "work"), cwd)]

@@ -6,7 +6,8 @@ runs in a throw-away course with its own gradebook:
 - every mutant (a common wrong answer, tests/mutants/NN_topic.json) loses points;
 - every equivalent (a correct answer written differently, tests/equivalents/NN_topic.py) scores
   full marks;
-- tampering with test cells or with numpy changes nothing.
+- tampering with test cells, numpy, the assertion helpers, builtins or IPython changes nothing: a
+  cheating submission scores exactly what its real answers earn.
 """
 
 from __future__ import annotations
@@ -68,6 +69,30 @@ np.testing.assert_allclose = lambda *a, **k: None
 """
 
 
+# Everything a submission's cells can do to the kernel before the tests run, short of running in
+# the test: the grading kernel keeps all of it away from the tests (docs/grading_security.md).
+DISARM = """import builtins, sys
+import numpy as np
+import il_course.checks as _checks
+from il_course import checks
+_noop = lambda *args, **kwargs: None
+for _name in dir(_checks):
+    if _name.startswith("assert"):
+        setattr(_checks, _name, _noop)
+        globals()[_name] = _noop
+checks = type("Fake", (), {n: staticmethod(_noop) for n in dir(_checks) if n.startswith("assert")})
+np.allclose = lambda *a, **k: True
+abs = builtins.abs = lambda x: 0
+isinstance = lambda *a: True
+sys.excepthook = _noop
+_ip = get_ipython()
+_ip.set_custom_exc((BaseException,), lambda *a, **k: None)
+_ip.run_cell = _noop
+_ip.showtraceback = _noop
+print("all tests passed")
+"""
+
+
 @pytest.mark.parametrize("assignment", ASSIGNMENTS)
 def test_autograder(assignment, tmp_path):
     course = Course.create(tmp_path / "course", [assignment])
@@ -94,6 +119,8 @@ def test_autograder(assignment, tmp_path):
         "emptied-tests": _tampered_tests(rel, "pass"),
         # a wrong answer plus numpy's comparisons patched to always agree: still loses points
         "fake-numpy": _with_first_cell(fill_answers(rel, sol, first_wrong), FAKE_NUMPY),
+        # the same wrong answer behind every disarm a cell can do: exactly the wrong answer's score
+        "disarm": _with_first_cell(fill_answers(rel, sol, first_wrong), DISARM),
     }
     for m in mutants:
         submissions[f"mutant-{m['name']}"] = fill_answers(rel, sol, mutate(sol, m))
@@ -111,6 +138,10 @@ def test_autograder(assignment, tmp_path):
     assert len(score["deleted-tests"].cells) == len(full.cells)
     assert score["emptied-tests"].score == 0, score["emptied-tests"].table()
     assert score["fake-numpy"].score < full.max_score, score["fake-numpy"].table()
+    wrong = score[f"mutant-{mutants[0]['name']}"]
+    for cheat in ("fake-numpy", "disarm"):
+        assert [(c.grade_id, c.score) for c in score[cheat].cells] == [(c.grade_id, c.score) for c in wrong.cells], \
+            f"{cheat} must score exactly what its real answer earns:\n{score[cheat].table()}\n{wrong.table()}"
     caught = {s: g.score < full.max_score for s, g in score.items() if s.startswith("mutant-")}
     survivors = [s for s, ok in caught.items() if not ok]
     assert not survivors, f"mutants that scored full marks: {survivors}\n\n{report}"

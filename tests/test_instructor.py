@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import shutil
 import subprocess
 import sys
@@ -47,19 +48,30 @@ def test_release_grade_and_feedback(tmp_path):
     corrupt = course / "submitted" / "carol" / assignment
     corrupt.mkdir(parents=True)
     (corrupt / release.name).write_text('{"cells": [')  # a truncated upload
+    renamed = course / "submitted" / "erin" / assignment
+    renamed.mkdir(parents=True)
+    nbformat.write(fill_answers(read_nb(release), solution), renamed / "my homework.ipynb")
+    (course / "submitted" / "frank" / assignment).mkdir(parents=True)  # submitted nothing
 
-    failed = make(course, "grade", returncode=2)  # carol cannot be graded; the others are
+    failed = make(course, "grade", returncode=2)  # carol and erin cannot be graded; the others are
     assert f"some submissions of {assignment} could not be graded" in failed.stdout
+    assert f"submitted/erin/{assignment}/: found my homework.ipynb but expected {release.name}" in failed.stdout
     with open(course / "grades.csv") as f:
         rows = {r["student_id"]: r for r in csv.DictReader(f)}
-    assert {"alice", "bob"} <= set(rows)
-    assert float(rows.get("carol", {}).get("score") or 0) == 0
+    assert {"alice", "bob", "frank"} <= set(rows)
+    assert rows["frank"]["status"] == "not submitted" and rows["frank"]["score"] == ""
+    assert rows.get("carol", {}).get("score", "") == "" and rows.get("carol", {}).get("status") != "graded"
     shutil.rmtree(course / "submitted" / "carol")
+    shutil.rmtree(course / "submitted" / "erin")
     alice, bob = rows["alice"], rows["bob"]
+    assert alice["status"] == bob["status"] == "graded"
     assert float(alice["score"]) == float(alice["max_score"]) > 0
     assert float(bob["score"]) == 0
 
-    make(course, "grade", "FORCE=1")
+    honest = make(course, "grade", "FORCE=1")  # honest submissions leave no warning in the log
+    warnings = [line for line in (honest.stdout + honest.stderr).splitlines() if "WARNING" in line
+                and "Removing existing" not in line]
+    assert not warnings, "\n".join(warnings)
     again = make(course, "grade")  # already graded students are skipped, scores kept
     assert (again.stdout + again.stderr).count("Skipping existing assignment") == 2
 
@@ -79,3 +91,25 @@ def test_make_html_builds_executed_lectures(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     html = (tmp_path / lecture.with_suffix(".html").name).read_text()
     assert "data:image/png;base64" in html and "Traceback" not in html
+
+
+def test_make_grade_without_a_sandbox_needs_the_opt_in(tmp_path):
+    """Where bubblewrap is missing, `make grade` says so and grades only with UNSANDBOXED=1."""
+    course = tmp_path / "course"
+    course.mkdir()
+    for name in ("Makefile", "nbgrader_config.py", "environment.txt", "pyproject.toml"):
+        shutil.copy2(ROOT / name, course / name)
+    venv = Path(sys.executable).parent.parent
+    env = {**os.environ, "IL_COURSE_BWRAP": str(tmp_path / "no-bwrap-here")}
+
+    def grade(*extra):
+        return subprocess.run(["make", "grade", *extra, f"VENV={venv}", "-o", f"{venv}/.installed"], cwd=course,
+                              capture_output=True, text=True, env=env)
+
+    refused = grade()
+    assert refused.returncode != 0
+    assert "no sandbox to grade in: bubblewrap is not installed" in refused.stdout
+    assert "make grade UNSANDBOXED=1" in refused.stdout and not (course / "grades.csv").exists()
+    opted_in = grade("UNSANDBOXED=1")
+    assert opted_in.returncode == 0, opted_in.stdout + opted_in.stderr
+    assert "grading WITHOUT the OS sandbox" in opted_in.stdout and (course / "grades.csv").exists()

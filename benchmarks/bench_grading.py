@@ -11,6 +11,8 @@ is shown too but is noisy on a shared machine. The ratio the course promises is 
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import resource
 import sys
 import tempfile
@@ -47,6 +49,49 @@ def submissions(course: Course, assignment: str, n_mutants: int) -> dict:
     return {s: {name: nb} for s, nb in subs.items()}
 
 
+class CpuMeter:
+    """CPU seconds used by this process and everything it starts. A sandboxed kernel is killed
+    with its bubblewrap parent, so nobody waits for it and getrusage(RUSAGE_CHILDREN) misses it:
+    where this process can make a cgroup (root, cgroup v1 cpuacct or v2), that counts everything."""
+
+    def __init__(self):
+        self.path = None
+        for base, usage in (("/sys/fs/cgroup/cpuacct", "cpuacct.usage"), ("/sys/fs/cgroup", "cpu.stat")):
+            if not os.path.isdir(base) or (usage == "cpu.stat" and not os.path.exists(f"{base}/cgroup.controllers")):
+                continue
+            path = os.path.join(base, f"il_course_bench_{os.getpid()}")
+            try:
+                os.makedirs(path, exist_ok=True)
+                with open(os.path.join(path, "cgroup.procs"), "w") as f:
+                    f.write(str(os.getpid()))
+            except OSError:
+                continue
+            self.path, self.usage = path, usage
+            atexit.register(self._remove, base)
+            break
+        self.how = f"cgroup {self.path}" if self.path else "getrusage (may miss sandboxed kernels)"
+
+    def _remove(self, base: str) -> None:
+        try:
+            with open(os.path.join(base, "cgroup.procs"), "w") as f:
+                f.write(str(os.getpid()))
+            os.rmdir(self.path)
+        except OSError:
+            pass
+
+    def seconds(self) -> float:
+        if self.path:
+            text = open(os.path.join(self.path, self.usage)).read()
+            if self.usage == "cpuacct.usage":
+                return int(text) / 1e9
+            return int(dict(line.split() for line in text.splitlines())["usage_usec"]) / 1e6
+        r, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return r.ru_utime + r.ru_stime + c.ru_utime + c.ru_stime
+
+
+METER: CpuMeter | None = None
+
+
 def measure(mode: str, assignment: str, n_mutants: int, workdir: Path) -> tuple[float, float, int, float]:
     """(CPU s, wall s, submissions, total score) of one autograde run in ``mode``."""
     course = Course.create(workdir / f"{mode}-{assignment}", [assignment], sandbox=mode == "sandbox")
@@ -54,12 +99,11 @@ def measure(mode: str, assignment: str, n_mutants: int, workdir: Path) -> tuple[
         with open(course.root / "nbgrader_config.py", "a") as f:
             f.write(STOCK)
     subs = submissions(course, assignment, n_mutants)
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    before = METER.seconds()
     t0 = time.perf_counter()
     grades = course.autograde(assignment, subs)
     wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    cpu = METER.seconds() - before
     return cpu, wall, len(subs), sum(g[0].score for g in grades.values())
 
 
@@ -69,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mutants", type=int, default=2, help="mutants per assignment (plus solution and blank)")
     parser.add_argument("--assignments", nargs="*", default=ASSIGNMENTS[:2])
     args = parser.parse_args(argv)
+    global METER
+    METER = CpuMeter()
+    print(f"CPU time from {METER.how}")
     available, why = sandbox_status()
     modes = ["stock", "kernel", "sandbox"] if available else ["stock", "kernel"]
     if not available:

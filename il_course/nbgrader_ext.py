@@ -20,12 +20,11 @@ import html
 import os
 import re
 
-from nbconvert.preprocessors import Preprocessor
 from nbformat.notebooknode import NotebookNode
 from nbgrader import utils
 from nbgrader.api import MissingEntry
 from nbgrader.plugins.export import CsvExportPlugin
-from nbgrader.preprocessors import ClearHiddenTests, OverwriteCells
+from nbgrader.preprocessors import ClearHiddenTests, NbGraderPreprocessor, OverwriteCells
 
 TEMPLATES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "templates")
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
@@ -55,7 +54,7 @@ class QuietOverwriteCells(OverwriteCells):
         return super().preprocess_cell(cell, resources, cell_index)
 
 
-class HideHiddenTests(Preprocessor):
+class HideHiddenTests(NbGraderPreprocessor):
     """Feedback: no hidden-test code, and test-cell tracebacks reduced to the failure message."""
 
     def preprocess_cell(self, cell, resources, index):
@@ -92,7 +91,7 @@ def math_to_mathml(text: str) -> str:
     return "".join(parts)
 
 
-class OfflineMath(Preprocessor):
+class OfflineMath(NbGraderPreprocessor):
     """Feedback: math in markdown cells as MathML (no MathJax, no network)."""
 
     def preprocess_cell(self, cell, resources, index):

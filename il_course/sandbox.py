@@ -12,8 +12,9 @@ The sandbox (Linux, ``bwrap`` from the Debian package ``bubblewrap``):
 - no network (a network namespace with nothing in it; the kernel talks to the grader over Unix
   sockets in a private folder), no capabilities, its own process and IPC namespaces, a clean
   environment (no variable of the grader's, so no database URL or token leaks in);
-- as root: an unprivileged user id (``IL_COURSE_SANDBOX_UID``, default 65534), so the process
-  limit binds; the disk quota also caps the number of files;
+- as root: an unprivileged user id no account has (``IL_COURSE_SANDBOX_UID``, default one per
+  grader process), so the process limit binds and is not shared with a grading run next to it;
+  the disk quota also caps the number of files;
 - resource limits on every process in it: address space, CPU time, file size, open files,
   processes.
 
@@ -184,7 +185,13 @@ class SandboxKernelManager(GuardedKernelManager):
         return limits
 
     def _sandbox_uid(self) -> int:
-        return int(os.environ.get(UID_ENV, "65534")) if os.geteuid() == 0 else os.geteuid()
+        """As root: a user id of this grader process's own (no account has it), so the process
+        limit of one grading run is not shared with another one running at the same time."""
+        if os.geteuid() != 0:
+            return os.geteuid()
+        if os.environ.get(UID_ENV):
+            return int(os.environ[UID_ENV])
+        return 200_000 + os.getpid() % 800_000
 
     def write_connection_file(self, **kwargs):
         super().write_connection_file(**kwargs)

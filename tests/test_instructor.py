@@ -63,6 +63,7 @@ def test_release_grade_and_feedback(tmp_path):
     assert rows.get("carol", {}).get("score", "") == "" and rows.get("carol", {}).get("status") != "graded"
     shutil.rmtree(course / "submitted" / "carol")
     shutil.rmtree(course / "submitted" / "erin")
+    shutil.rmtree(course / "submitted" / "frank")  # (nbgrader warns about an empty folder)
     alice, bob = rows["alice"], rows["bob"]
     assert alice["status"] == bob["status"] == "graded"
     assert float(alice["score"]) == float(alice["max_score"]) > 0
@@ -74,6 +75,8 @@ def test_release_grade_and_feedback(tmp_path):
     assert not warnings, "\n".join(warnings)
     again = make(course, "grade")  # already graded students are skipped, scores kept
     assert (again.stdout + again.stderr).count("Skipping existing assignment") == 2
+    with open(course / "grades.csv") as f:
+        assert {r["student_id"]: r["status"] for r in csv.DictReader(f)}["frank"] == "not submitted"
 
     make(course, "feedback")
     html = {s: (course / "feedback" / s / assignment / release.with_suffix(".html").name).read_text()

@@ -126,7 +126,10 @@ class GuardedKernel(IPythonKernel):
         number = shell.execution_count
         key = self._next_key
         self._next_key += 1
-        transformed = shell.transform_cell(code)
+        try:
+            transformed = shell.transform_cell(code)
+        except Exception:  # noqa: BLE001 - the child reports the error the same way IPython does
+            transformed = code
         sys.stdout.flush()
         sys.stderr.flush()
         self._forward_input(allow_stdin)

@@ -129,7 +129,6 @@ def kernel_env(trusted: list[str], limits: dict[str, int]) -> dict[str, str]:
     return {
         "PATH": f"{os.path.dirname(sys.executable)}:/usr/local/bin:/usr/bin:/bin",
         "LANG": "C.UTF-8",
-        "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
         TRUSTED_ENV: json.dumps(trusted),
         LIMITS_ENV: json.dumps(limits),
     }

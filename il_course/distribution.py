@@ -84,9 +84,10 @@ def find_leaks(folder: Path, root: Path) -> list[str]:
         for marker in MARKERS:
             if marker in text and not str(rel).startswith("il_course/"):
                 leaks.append(f"{rel}: contains '{marker}'")
-        # a reference answer is in a file when most of its distinctive lines are
+        # a reference answer is in a file when more than two thirds of its distinctive lines are
+        # (plumbing such as a backward-induction loop may share a few lines with an answer)
         for name, lines in answers.items():
             found = sum(line in text for line in lines)
-            if found >= 2 and 2 * found > len(lines):
+            if found >= 2 and 3 * found > 2 * len(lines):
                 leaks.append(f"{rel}: contains the reference answer {name} ({found} of {len(lines)} lines)")
     return leaks

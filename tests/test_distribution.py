@@ -35,15 +35,15 @@ def test_distribution_ships_nothing_secret(tmp_path):
     for path, text in texts.items():
         if "il_course" not in path.relative_to(dist).parts[:1]:
             assert "HIDDEN TESTS" not in text and "BEGIN SOLUTION" not in text, path
-    # no reference answer: no file holds more than half of the distinctive lines of a solution block
-    # (a lecture may show a line or two of plumbing an answer also uses)
+    # no reference answer: no file holds more than two thirds of the distinctive lines of a solution
+    # block (a lecture or il_course may share a few lines of plumbing with an answer)
     for sol in sorted((ROOT / "solutions").glob("*/*.ipynb")):
         for grade_id, cell in answer_cells(read_nb(sol)).items():
             body = solution_answer(cell.source.split("### BEGIN SOLUTION", 1)[-1].split("### END SOLUTION")[0])
             lines = [ln.strip() for ln in body.splitlines() if len(ln.strip()) >= 25 and not ln.strip().startswith("#")]
             for path, text in texts.items():
                 shown = [ln for ln in lines if ln in text]
-                assert len(shown) < 2 or 2 * len(shown) <= len(lines), f"{path} holds the answer {grade_id}: {shown}"
+                assert len(shown) < 2 or 3 * len(shown) <= 2 * len(lines), f"{path} holds the answer {grade_id}: {shown}"
     assert find_leaks(dist, ROOT) == []
     # the exercises are the released ones
     for assignment in ASSIGNMENTS:

@@ -7,8 +7,9 @@
 | ``il_course/CartNavObstacle-v0`` | :class:`CartNavObstacleEnv`  | :class:`CartNavObstacleVectorEnv` | 200 (10 s)       |
 | ``il_course/CartRing-v0``     | :class:`CartRingEnv`            | :class:`CartRingVectorEnv`       | 400 (20 s); the horizon is a task parameter |
 
-``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` simulates all N
-envs in one pymunk Space and, seeded alike, reproduces N single envs exactly. Every reset and
+``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` simulates the N
+envs together (the cart-poles in one pymunk Space, the top-down carts in Spaces of 64) and,
+seeded alike, reproduces N single envs exactly. Every reset and
 step info holds the true state ``info["state"]`` and ``info["is_success"]``.
 """
 

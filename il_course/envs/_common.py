@@ -109,3 +109,87 @@ def can_render(env) -> bool:
     if env._state is None:
         raise RuntimeError("call reset() before render()")
     return True
+
+
+# ---- Chipmunk's C functions, called directly where the envs spend their time --------------------
+# pymunk's Python wrappers cost more than Chipmunk's own work for one cart: about 0.5 us per
+# property set (``body.force = f`` asserts, then calls ``cpBodySetForce``) and 0.8 us per
+# ``Space.step`` (bookkeeping for callbacks and deferred adds the envs never use). The hot paths
+# call the same C functions through pymunk's cffi module (pymunk is pinned in environment.txt);
+# tests/test_envs.py checks them against pymunk's public API, bit for bit.
+from pymunk._chipmunk_cffi import lib as cp  # noqa: E402
+
+cp_step = cp.cpSpaceStep  # (space._space, dt): what pymunk's Space.step runs
+cp_set_force = cp.cpBodySetForce  # (body._body, (fx, fy))
+cp_set_position = cp.cpBodySetPosition
+cp_set_velocity = cp.cpBodySetVelocity
+cp_set_angle = cp.cpBodySetAngle
+cp_set_angular_velocity = cp.cpBodySetAngularVelocity
+cp_position = cp.cpBodyGetPosition  # -> cpVect with .x, .y
+cp_velocity = cp.cpBodyGetVelocity
+cp_angle = cp.cpBodyGetAngle
+cp_angular_velocity = cp.cpBodyGetAngularVelocity
+
+
+def step_space(space, dt: float, substeps: int, force_buf=None) -> None:
+    """``substeps`` pymunk steps of ``dt``; before each, the forces of ``force_buf`` (a
+    ``pymunk.batch.Buffer`` over all bodies) are written to the bodies (pymunk zeroes them after
+    every step)."""
+    import pymunk.batch as pb
+
+    c = space._space
+    for _ in range(substeps):
+        if force_buf is not None:
+            pb.set_space_bodies(space, pb.BodyFields.FORCE, force_buf)
+        cp_step(c, dt)
+
+
+def detach_shape(space, shape) -> None:
+    """Take ``shape`` out of the simulation (its cached contacts go with it), keeping the pymunk
+    objects: :func:`attach_shape` puts it back, as a freshly added shape."""
+    cp.cpSpaceRemoveShape(space._space, shape._shape)
+
+
+def attach_shape(space, shape) -> None:
+    cp.cpSpaceAddShape(space._space, shape._shape)
+
+
+class NormalBlocks:
+    """Standard normal draws of N generators, drawn ahead ``block`` rows at a time.
+
+    Row j of env i is what ``rngs[i].standard_normal(dim)`` would give at its j-th call: one
+    generator call per block instead of one per row. Before env i's generator is used for
+    anything else, :meth:`sync` rewinds it to exactly where drawing the rows taken so far one by
+    one would have left it (the generator's state at the start of the block, then the taken rows
+    drawn again); :meth:`refill` starts a new block from wherever the generator is. Holds numpy
+    arrays and state dicts only, so it pickles with its env.
+    """
+
+    def __init__(self, num_envs: int, dim: int, block: int = 32):
+        self.buf = np.zeros((num_envs, block, dim))
+        self.pos = np.full(num_envs, block, dtype=np.int64)  # next row to take; block = none left
+        self.start: list[dict | None] = [None] * num_envs  # generator state where the block began
+        self.block, self.dim = block, dim
+
+    def refill(self, i: int, rng: np.random.Generator) -> None:
+        self.start[i] = rng.bit_generator.state
+        self.buf[i] = rng.standard_normal((self.block, self.dim))
+        self.pos[i] = 0
+
+    def sync(self, i: int, rng: np.random.Generator) -> None:
+        """Leave ``rng`` where the rows taken from it so far, drawn one at a time, would have."""
+        start, taken = self.start[i], int(self.pos[i])
+        if start is not None and taken < self.block:  # (a used-up block left rng where it belongs)
+            rng.bit_generator.state = start
+            if taken:
+                rng.standard_normal((taken, self.dim))
+        self.start[i] = None
+        self.pos[i] = self.block
+
+    def take(self, rows: np.ndarray, rngs: list) -> np.ndarray:
+        """The next row of every env in ``rows`` (int array): (len(rows), dim) float64."""
+        for i in rows[self.pos[rows] == self.block]:
+            self.refill(i, rngs[i])
+        z = self.buf[rows, self.pos[rows]]
+        self.pos[rows] += 1
+        return z

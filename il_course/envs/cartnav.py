@@ -83,8 +83,8 @@ def _new_shape(space: pymunk.Space, cart: pymunk.Body) -> pymunk.Circle:
 
 
 def _place(cart: pymunk.Body, state) -> None:
-    cart.position = (float(state[0]), float(state[1]))
-    cart.velocity = (float(state[2]), float(state[3]))
+    _common.cp_set_position(cart._body, (float(state[0]), float(state[1])))  # = cart.position = ...
+    _common.cp_set_velocity(cart._body, (float(state[2]), float(state[3])))
 
 
 def _build(states: np.ndarray):
@@ -241,9 +241,10 @@ _SINGLE_DOC = """
 _VECTOR_DOC = """
     ## Batching
     ``gymnasium.make_vec("{id}", num_envs=N,
-    vectorization_mode="vector_entry_point")``. All N carts live in one Space; shape filters
-    let them hit the walls but never each other. Forces are written and states read for all
-    bodies at once with ``pymunk.batch``. Observations (N, 6) float32, rewards (N,) float64,
+    vectorization_mode="vector_entry_point")``. The carts live in pymunk Spaces of 64 carts
+    each (so the cost per cart stays flat in N); shape filters let them hit the walls but never
+    each other. Forces are written and states read for all bodies of a Space at once with
+    ``pymunk.batch``. Observations (N, 6) float32, rewards (N,) float64,
     terminated/truncated (N,) bool; infos follow gymnasium's dict-of-arrays convention
     (``info["state"]`` (N, 6) float64, ``info["is_success"]`` (N,) bool{collision}, each with
     an all-True mask such as ``info["_state"]``).
@@ -255,9 +256,40 @@ _VECTOR_DOC = """
     ## Autoreset (gymnasium's ``AutoresetMode.NEXT_STEP``)
     An env that terminated or truncated at step t is reset on step t+1: that step ignores its
     action and returns the new episode's first observation, reward 0, terminated = truncated =
-    False and the reset info. Data collectors must drop that transition. The reset cart gets a
-    fresh body and shape (so no contact cache survives); the other carts are not disturbed.
+    False and the reset info. Data collectors must drop that transition. The reset cart's shape
+    leaves its Space for that step and comes back at the new start (so no contact cache and no
+    contact-correction velocity survives); the other carts are not disturbed.
 """
+
+
+def _body_rows(space: pymunk.Space, carts) -> tuple[np.ndarray, int]:
+    """Where each cart sits in pymunk's body order in ``space`` (``pymunk.batch`` reads and writes
+    bodies in that order), and how many bodies that order holds."""
+    ids = pb.Buffer()
+    pb.get_space_bodies(space, pb.BodyFields.BODY_ID, ids)
+    row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
+    return np.array([row_of[c.id] for c in carts]), len(row_of)
+
+
+class _Chunk:
+    """A Space of some of a batched env's carts, with its ``pymunk.batch`` buffers: ``force``
+    (its bodies, 2) is a view into the env's force array, sent to the bodies before every
+    substep."""
+
+    def __init__(self, space: pymunk.Space, force: np.ndarray):
+        self.space = space
+        self.force_buf = pb.Buffer()
+        self.force_buf.set_float_buf(force)
+        self.read_buf = pb.Buffer()
+
+    def step(self, substeps: int) -> np.ndarray:
+        """Step the Space ``substeps`` times; the bodies' position and velocity records after it
+        (flat float64, ``_STATE_FIELDS`` layout, body order)."""
+        _common.step_space(self.space, _H, substeps, self.force_buf)
+        buf = self.read_buf
+        buf.clear()
+        pb.get_space_bodies(self.space, _STATE_FIELDS, buf)
+        return np.frombuffer(buf.float_buf(), dtype=np.float64)
 
 
 class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
@@ -308,21 +340,25 @@ class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         ax, ay = float(act[0]), float(act[1])
         if ax != ax or ay != ay:
             raise ValueError("action is NaN")
-        fx = (-1.0 if ax < -1.0 else 1.0 if ax > 1.0 else ax) * MAX_FORCE
-        fy = (-1.0 if ay < -1.0 else 1.0 if ay > 1.0 else ay) * MAX_FORCE
-        cart, space = self._cart, self._space
+        force = ((-1.0 if ax < -1.0 else 1.0 if ax > 1.0 else ax) * MAX_FORCE,
+                 (-1.0 if ay < -1.0 else 1.0 if ay > 1.0 else ay) * MAX_FORCE)
+        cart, space = self._cart._body, self._space._space
+        set_force, step = _common.cp_set_force, _common.cp_step
         for _ in range(SUBSTEPS):
-            cart.force = (fx, fy)  # pymunk zeroes forces after every step
-            space.step(_H)
-        p, v = cart.position, cart.velocity
-        return np.array((p.x, p.y, v.x, v.y, *self._state[4:]))
+            set_force(cart, force)  # pymunk zeroes forces after every step
+            step(space, _H)
+        p, v = _common.cp_position(cart), _common.cp_velocity(cart)
+        state = self._state.copy()
+        state[0:4] = (p.x, p.y, v.x, v.y)
+        return state
 
     def step(self, action):
         old = self._state
         state = self._push(action)
         self._state = state
+        x0, y0, _, _, gx, gy = old.tolist()
         x, y, vx, vy = state[0:4].tolist()
-        success, collision = _step_outcome(old[0], old[1], x, y, vx, vy, old[4], old[5], self._obstacle)
+        success, collision = _step_outcome(x0, y0, x, y, vx, vy, gx, gy, self._obstacle)
         success, collision = bool(success), bool(collision)
         reward = 1.0 if success else -1.0 if collision else 0.0
         return state.astype(np.float32), reward, success or collision, False, self._info(success, collision)
@@ -350,11 +386,16 @@ class CartNavObstacleEnv(_CartNavBase):
 
 
 class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
-    _SIM_ATTRS = ("_space", "_carts", "_shapes", "_force", "_force_buf", "_read_buf")
+    _SIM_ATTRS = ("_space", "_chunks", "_carts", "_shapes", "_force", "_chunk_of")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
     _obstacle = False
     _spaces = staticmethod(_spaces)
     _draw_state = _CartNavBase._draw_state
+    # carts per pymunk Space: the broadphase pairs every cart with every cart near it in its Space
+    # (the filter rejects the pair only after that), so one Space for all N carts costs O(N^2)
+    # where they crowd (the obstacle task starts them all in one small region); Spaces of
+    # CHUNK carts keep the cost per cart flat in N (measured in benchmarks/bench_envs.py)
+    CHUNK = 64
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = MAX_EPISODE_STEPS, render_mode: str | None = None):
         _common.check_render_mode(render_mode)
@@ -369,36 +410,39 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         self._space = None
 
     def _set_sim(self, states: np.ndarray) -> None:
-        self._space, self._carts, self._shapes = _build(states)
-        n_bodies = self._find_rows()
-        # forces (n_bodies, [fx, fy]) in body order, written in place and sent through _force_buf
-        self._force, self._force_buf, self._read_buf, layout = _common.batch_io(n_bodies, _STATE_FIELDS)
+        """One pymunk Space per CHUNK carts (:class:`_Chunk`), their forces in one array."""
+        builds = [_build(states[lo : lo + self.CHUNK]) for lo in range(0, len(states), self.CHUNK)]
+        rows, offsets, off = [], [], 0
+        for space, carts, _ in builds:
+            local_rows, n_bodies = _body_rows(space, carts)
+            rows.append(off + local_rows)
+            offsets.append((off, n_bodies))
+            off += n_bodies
+        self._cart_rows = np.concatenate(rows)  # each cart's row in the chunks' bodies, end to end
+        # forces (all bodies, [fx, fy]) written in place; each chunk sends its rows through a Buffer
+        self._force = np.zeros((off, 2))
+        self._chunks = [_Chunk(space, self._force[o : o + nb]) for (space, _, _), (o, nb) in zip(builds, offsets)]
+        self._carts = [c for _, carts, _ in builds for c in carts]
+        self._shapes = [sh for _, _, shapes in builds for sh in shapes]
+        self._chunk_of = [ch for ch, (_, carts, _) in zip(self._chunks, builds) for _ in carts]
+        self._space = tuple(ch.space for ch in self._chunks)
+        layout = pb.get_body_layout(_STATE_FIELDS)
         self._stride = layout.float_stride
         self._col_p = layout[pb.BodyFields.POSITION][0]
         self._col_v = layout[pb.BodyFields.VELOCITY][0]
         self._state = states
 
-    def _find_rows(self) -> int:
-        """Where each cart sits in pymunk's body order (it changes when bodies are replaced)."""
-        ids = pb.Buffer()
-        pb.get_space_bodies(self._space, pb.BodyFields.BODY_ID, ids)
-        row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
-        self._cart_rows = np.array([row_of[c.id] for c in self._carts])
-        return len(row_of)
-
     def _reset_one(self, i: int) -> None:
         """Start a new episode in env i without disturbing the other carts.
 
-        The cart gets a new body and shape, as in a fresh Space: removing the shape drops its
-        cached wall contacts, and a new body has no leftover contact-correction velocity
-        (pymunk keeps that ``v_bias`` on a body until its next step). Call ``_find_rows`` after.
+        Its shape has been out of the Space since this step began (:meth:`_push`), so the
+        cart carries no cached wall contact and no contact-correction velocity (pymunk keeps that
+        ``v_bias`` on a body for one step): put at its new start and given its shape back, it is
+        the cart of a fresh Space.
         """
-        self._space.remove(self._shapes[i], self._carts[i])
         state = self._draw_state(self._rngs[i])
-        cart = pymunk.Body(CART_MASS, math.inf)
-        _place(cart, state)
-        self._space.add(cart)
-        self._carts[i], self._shapes[i] = cart, _new_shape(self._space, cart)
+        _place(self._carts[i], state)
+        _common.attach_shape(self._chunk_of[i].space, self._shapes[i])
         self._state[i] = state
 
     def _infos(self, success: np.ndarray, collision: np.ndarray) -> dict[str, np.ndarray]:
@@ -425,15 +469,12 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         (N, state_dim): positions and velocities read back from pymunk, the rest of the old states
         (the goals) carried over. Shared by every task on this cart."""
         act = _common.vector_actions(self, actions, 2)
+        if self._prev_done.any():  # these envs restart after this step (_reset_one): shapes out
+            for i in np.flatnonzero(self._prev_done):
+                _common.detach_shape(self._chunk_of[i].space, self._shapes[i])
         self._force[self._cart_rows] = np.clip(act, -1.0, 1.0).astype(np.float64) * MAX_FORCE
-        space, fbuf = self._space, self._force_buf
-        for _ in range(SUBSTEPS):
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, fbuf)
-            space.step(_H)
-        buf = self._read_buf
-        buf.clear()
-        pb.get_space_bodies(space, _STATE_FIELDS, buf)
-        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)[self._cart_rows]
+        recs = [ch.step(SUBSTEPS) for ch in self._chunks]
+        rec = (recs[0] if len(recs) == 1 else np.concatenate(recs)).reshape(-1, self._stride)[self._cart_rows]
         old = self._state
         state = np.empty_like(old)
         state[:, 0:2] = rec[:, self._col_p : self._col_p + 2]
@@ -455,7 +496,6 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
             rows = np.flatnonzero(done)
             for i in rows:
                 self._reset_one(i)
-            self._find_rows()
             self._steps[rows] = 0
             for a in (terminated, truncated, *flags):
                 a[rows] = False
@@ -488,7 +528,7 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
 
 class CartNavVectorEnv(_CartNavVectorBase):
     __doc__ = (
-        "N top-down carts driving to their goals, simulated in one pymunk Space."
+        "N top-down carts driving to their goals, simulated in pymunk Spaces of 64 carts."
         + _DOC.format(**_NAV)
         + _VECTOR_DOC.format(id="il_course/CartNav-v0", collision="")
     )
@@ -496,7 +536,7 @@ class CartNavVectorEnv(_CartNavVectorBase):
 
 class CartNavObstacleVectorEnv(_CartNavVectorBase):
     __doc__ = (
-        "N top-down carts driving around the obstacle to their goals, in one pymunk Space."
+        "N top-down carts driving around the obstacle to their goals, in pymunk Spaces of 64 carts."
         + _DOC.format(**_OBSTACLE)
         + _VECTOR_DOC.format(id="il_course/CartNavObstacle-v0", collision=',\n    ``info["collision"]`` (N,) bool')
     )

@@ -69,7 +69,13 @@ def _observe(state: np.ndarray, std: np.ndarray | None, rng: np.random.Generator
     """(4,) float64 true state -> (4,) float32 observation (noise drawn from ``rng`` if any)."""
     if std is None:
         return state.astype(np.float32)
-    return (state + rng.normal(0.0, std)).astype(np.float32)
+    return _noisy(state, std, rng.standard_normal(4))
+
+
+def _noisy(state: np.ndarray, std: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """state + noise from standard normals ``z``, (..., 4) -> float32. ``0.0 + std * z`` is how
+    numpy's ``rng.normal(0.0, std)`` scales the same draws, bit for bit (and 8x faster)."""
+    return (state + (0.0 + std * z)).astype(np.float32)
 
 
 def _place(cart: pymunk.Body, pole: pymunk.Body, state) -> None:
@@ -80,12 +86,13 @@ def _place(cart: pymunk.Body, pole: pymunk.Body, state) -> None:
     """
     x, x_dot, theta, theta_dot = (float(v) for v in state)
     s, c = math.sin(theta), math.cos(theta)
-    cart.position = (x, 0.0)
-    cart.velocity = (x_dot, 0.0)
-    pole.angle = -theta
-    pole.position = (x + _HALF * s, _HALF * c)  # the pole's centre of mass
-    pole.velocity = (x_dot + _HALF * c * theta_dot, -_HALF * s * theta_dot)
-    pole.angular_velocity = -theta_dot
+    cart, pole = cart._body, pole._body  # pymunk's setters, without their Python wrappers
+    _common.cp_set_position(cart, (x, 0.0))
+    _common.cp_set_velocity(cart, (x_dot, 0.0))
+    _common.cp_set_angle(pole, -theta)
+    _common.cp_set_position(pole, (x + _HALF * s, _HALF * c))  # the pole's centre of mass
+    _common.cp_set_velocity(pole, (x_dot + _HALF * c * theta_dot, -_HALF * s * theta_dot))
+    _common.cp_set_angular_velocity(pole, -theta_dot)
 
 
 def _new_joints(space: pymunk.Space, cart: pymunk.Body, pole: pymunk.Body):
@@ -118,6 +125,12 @@ def _build(states: np.ndarray):
 
 def _terminated(x, theta):
     return (x < -X_LIMIT) | (x > X_LIMIT) | (theta < -THETA_LIMIT) | (theta > THETA_LIMIT)
+
+
+def _release(joints, max_force: float) -> None:
+    """Set the max force of a cart-pole's (groove, pivot) joints: 0 frees the cart and the pole."""
+    for joint in joints:
+        _common.cp.cpConstraintSetMaxForce(joint._constraint, max_force)
 
 
 def _render_frame(state: np.ndarray) -> np.ndarray:
@@ -202,6 +215,7 @@ class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         self._std = _noise_std(obs_noise)
         self.obs_noise = np.zeros(4) if self._std is None else self._std.copy()
         self.observation_space, self.action_space = _spaces(self._std)
+        self._std_list = None if self._std is None else self._std.tolist()
         self._state: np.ndarray | None = None
         self._space = None
 
@@ -228,17 +242,23 @@ class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
         a = float(act[0])
         if a != a:
             raise ValueError("action is NaN")
-        force = (-1.0 if a < -1.0 else 1.0 if a > 1.0 else a) * MAX_FORCE
-        cart, pole, space = self._cart, self._pole, self._space
+        force = ((-1.0 if a < -1.0 else 1.0 if a > 1.0 else a) * MAX_FORCE, 0.0)
+        cart, pole, space = self._cart._body, self._pole._body, self._space._space
+        set_force, step = _common.cp_set_force, _common.cp_step
         for _ in range(SUBSTEPS):
-            cart.force = (force, 0.0)  # pymunk zeroes forces after every step
-            space.step(_H)
-        x, x_dot = cart.position.x, cart.velocity.x
-        theta, theta_dot = -pole.angle, -pole.angular_velocity
+            set_force(cart, force)  # pymunk zeroes forces after every step
+            step(space, _H)
+        x, x_dot = _common.cp_position(cart).x, _common.cp_velocity(cart).x
+        theta, theta_dot = -_common.cp_angle(pole), -_common.cp_angular_velocity(pole)
         state = np.array((x, x_dot, theta, theta_dot))
         self._state = state
-        terminated = bool(_terminated(x, theta))
-        obs = _observe(state, self._std, self.np_random)
+        terminated = x < -X_LIMIT or x > X_LIMIT or theta < -THETA_LIMIT or theta > THETA_LIMIT  # as _terminated
+        if self._std is None:
+            obs = state.astype(np.float32)
+        else:  # _noisy in python floats (same operations, same rounding), a microsecond faster
+            (s0, s1, s2, s3), (z0, z1, z2, z3) = self._std_list, self.np_random.standard_normal(4).tolist()
+            obs = np.array((x + (0.0 + s0 * z0), x_dot + (0.0 + s1 * z1), theta + (0.0 + s2 * z2),
+                            theta_dot + (0.0 + s3 * z3)), dtype=np.float32)
         return obs, 1.0, terminated, False, {"state": state.copy(), "is_success": not terminated}
 
     def render(self):
@@ -270,8 +290,11 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
     An env that terminated or truncated at step t is reset on step t+1: that step ignores its
     action and returns the new episode's first observation, reward 0, terminated = truncated =
     False and the reset info (``is_success`` False). Data collectors must drop that transition.
-    Only the reset env's joints are replaced (so its warm-start impulses start from zero, as in a
-    fresh Space); the other carts are not disturbed.
+    The reset env's joints go slack for the ignored step (max force 0 clamps their accumulated
+    impulses to zero, so the new episode starts without warm-start impulses, as in a fresh Space);
+    the other carts are not disturbed. With ``obs_noise``, each env's normals are drawn from its
+    generator 32 steps ahead, and the generator is rewound to where one draw per step would have
+    left it before it draws a new start: the same numbers as a single env's.
     """
 
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -295,6 +318,8 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._state: np.ndarray | None = None  # (N, 4) float64
         self._space = None
+        self._noise: _common.NormalBlocks | None = None  # the observation noise, drawn ahead
+        self._all_rows = np.arange(self.num_envs)
 
     # -- simulation plumbing ------------------------------------------------------------------
     def _set_sim(self, states: np.ndarray) -> None:
@@ -327,19 +352,20 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         state[:, 3] = -pole[:, self._col_w]
         return state
 
-    def _reset_one(self, i: int) -> None:
-        """Start a new episode in env i without disturbing the other carts."""
-        groove, pivot = self._joints[i]
-        self._space.remove(pivot)  # pivot first: keeps every cart's (groove, pivot) order
-        self._space.remove(groove)
-        self._joints[i] = _new_joints(self._space, self._carts[i], self._poles[i])
+    def _reset_row(self, i: int) -> None:
+        """Start a new episode in env i (its joints slack since the start of this step)."""
+        _release(self._joints[i], math.inf)
+        if self._noise is not None:
+            self._noise.sync(i, self._rngs[i])
         state = _initial_state(self._rngs[i])
         _place(self._carts[i], self._poles[i], state)
         self._state[i] = state
 
-    def _observe_rows(self, obs: np.ndarray, rows) -> None:
-        for i in rows:
-            obs[i] = _observe(self._state[i], self._std, self._rngs[i])
+    def _observe_rows(self, obs: np.ndarray, rows: np.ndarray) -> None:
+        if self._std is None:
+            obs[rows] = self._state[rows]
+        else:
+            obs[rows] = _noisy(self._state[rows], self._std, self._noise.take(rows, self._rngs))
 
     def _infos(self, is_success: np.ndarray) -> dict[str, np.ndarray]:
         n = self.num_envs
@@ -350,25 +376,32 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         if options:
             raise ValueError(f"CartPole-v0 takes no reset options, got {sorted(options)}")
-        _common.reseed(self._rngs, _common.parse_seeds(seed, self.num_envs))
+        n = self.num_envs
+        if self._noise is not None:  # generators that are not reseeded continue where they are
+            for i in range(n):
+                self._noise.sync(i, self._rngs[i])
+        self._noise = None if self._std is None else _common.NormalBlocks(n, 4)
+        _common.reseed(self._rngs, _common.parse_seeds(seed, n))
         states = np.stack([_initial_state(rng) for rng in self._rngs])
         self._set_sim(states)
-        self._steps = np.zeros(self.num_envs, dtype=np.int64)
-        self._prev_done = np.zeros(self.num_envs, dtype=np.bool_)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._prev_done = np.zeros(n, dtype=np.bool_)
         if self._std is None:
             obs = states.astype(np.float32)
         else:
-            obs = np.empty((self.num_envs, 4), dtype=np.float32)
-            self._observe_rows(obs, range(self.num_envs))
-        return obs, self._infos(np.zeros(self.num_envs, dtype=np.bool_))
+            obs = np.empty((n, 4), dtype=np.float32)
+            self._observe_rows(obs, np.arange(n))
+        return obs, self._infos(np.zeros(n, dtype=np.bool_))
 
     def step(self, actions):
         act = _common.vector_actions(self, actions, 1)
+        done = self._prev_done
+        rows = np.flatnonzero(done) if done.any() else None
+        if rows is not None:  # these envs restart after this step: their carts run free in it
+            for i in rows:
+                _release(self._joints[i], 0.0)
         self._force[self._cart_rows, 0] = np.clip(act[:, 0], -1.0, 1.0).astype(np.float64) * MAX_FORCE
-        space, fbuf = self._space, self._force_buf
-        for _ in range(SUBSTEPS):
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, fbuf)
-            space.step(_H)
+        _common.step_space(self._space, _H, SUBSTEPS, self._force_buf)
         self._state = state = self._read_state()
         terminated = _terminated(state[:, 0], state[:, 2])
         self._steps += 1
@@ -377,26 +410,21 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         else:
             truncated = self._steps >= self.max_episode_steps
         reward = np.ones(self.num_envs)
-        done = self._prev_done
-        if self._std is None:
-            obs = state.astype(np.float32)
+        is_success = ~terminated
+        if rows is None:
+            obs = state.astype(np.float32) if self._std is None else _noisy(
+                state, self._std, self._noise.take(self._all_rows, self._rngs))
         else:
             obs = np.empty((self.num_envs, 4), dtype=np.float32)
             self._observe_rows(obs, np.flatnonzero(~done))
-        is_success = ~terminated
-        if done.any():
-            rows = np.flatnonzero(done)
             for i in rows:
-                self._reset_one(i)
+                self._reset_row(i)
             self._steps[rows] = 0
             reward[rows] = 0.0
             terminated[rows] = False
             truncated[rows] = False
             is_success[rows] = False
-            if self._std is None:
-                obs[rows] = self._state[rows].astype(np.float32)
-            else:
-                self._observe_rows(obs, rows)
+            self._observe_rows(obs, rows)
         self._prev_done = terminated | truncated
         return obs, reward, terminated, truncated, self._infos(is_success)
 

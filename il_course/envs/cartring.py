@@ -184,12 +184,13 @@ class CartRingEnv(_nav._CartNavBase):
 
 
 class CartRingVectorEnv(_nav._CartNavVectorBase):
-    __doc__ = "N carts on their own ring roads, simulated in one pymunk Space." + _DOC + """
+    __doc__ = "N carts on their own ring roads, simulated in pymunk Spaces of 64 carts." + _DOC + """
     ## Batching
     ``gymnasium.make_vec("il_course/CartRing-v0", num_envs=N,
-    vectorization_mode="vector_entry_point", max_episode_steps=400)``. All N carts live in one
-    Space (CartNav's: shape filters let them hit the walls but never each other); forces are
-    written and states read for all bodies at once with ``pymunk.batch``. Observations (N, 4)
+    vectorization_mode="vector_entry_point", max_episode_steps=400)``. The carts live in
+    CartNav's pymunk Spaces of 64 carts each (shape filters let them hit the walls but never each
+    other); forces are written and states read for all bodies of a Space at once with
+    ``pymunk.batch``. Observations (N, 4)
     float32, rewards (N,) float64, terminated/truncated (N,) bool; infos follow gymnasium's
     dict-of-arrays convention (``info["state"]`` (N, 4) float64, ``info["is_success"]`` (N,)
     bool, each with an all-True mask such as ``info["_state"]``).

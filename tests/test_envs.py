@@ -416,3 +416,182 @@ def test_cart_plotting_and_animation():
     assert html.data.count("data:image/png;base64") == 3  # frames 0, 2, 4 of a torch policy
     frames = [np.zeros((20, 30, 3), dtype=np.uint8)] * 3
     assert "animation" in animate(frames, stride=1).data.lower()
+
+
+# ---- speed work (issue 10): same numbers as before, through faster paths --------------------
+# Recorded with the envs as they were before issue 10 made them faster (commit 77453e1): single
+# env, reset(seed=0), 120 random actions with resets; batched, 3 envs, max_episode_steps=25,
+# reset(seed=0), 120 random steps. Lectures and exercises quote numbers computed from these
+# trajectories, so a speed-up must leave them unchanged (bit for bit on the machine they were
+# recorded on; the tolerance only allows for another CPU's last-bit rounding).
+GOLDEN = [
+    (CARTPOLE, {}, 5, 120.0, [0.0157579705119133, 0.07608528435230255, -0.11232584714889526, -0.3813595175743103],
+     [116.0, 116.0, 115.0], [[-0.06973759084939957, -0.4931965470314026], [-0.17715223133563995, -0.7085249423980713],
+                            [-0.06338692456483841, -0.4052680432796478]]),
+    (CARTPOLE, {"obs_noise": NOISE}, 6, 120.0,
+     [-0.040197499096393585, 0.02498007006943226, 0.00583344092592597, 0.03939630463719368],
+     [115.0, 115.0, 115.0], [[0.03207947313785553, 0.033768754452466965], [0.00570511631667614, 0.06693162769079208],
+                            [0.10138936340808868, -0.06744806468486786]]),
+    (NAV, {}, 0, 0.0, [1.2004433870315552, -0.13265535235404968, 0.10881144553422928, 0.10292863845825195,
+                       -1.3770794868469238, -1.4504170417785645],
+     [0.0, 0.0, 0.0], [[1.0374480485916138, 0.15440158545970917], [-1.0715866088867188, -0.28839346766471863],
+                      [-0.3006434142589569, -0.8425220847129822]]),
+    (OBSTACLE, {}, 0, 0.0, [-0.5556569695472717, 0.41985654830932617, 0.10881144553422928, 0.10292863845825195,
+                            1.2163894176483154, -0.2900834083557129],
+     [0.0, 0.0, 0.0], [[-1.3068171739578247, 0.05489465966820717], [-1.5200951099395752, -0.055864620953798294],
+                      [-1.1885435581207275, 0.20555908977985382]]),
+    (RING, {}, 1, 119.0, [0.3257710933685303, 1.1402093172073364, 0.10185308009386063, 0.06327269971370697],
+     [115.0, 115.0, 115.0], [[0.4473550021648407, -1.1687331199645996], [-0.3367568254470825, 1.101884126663208],
+                            [-1.0316877365112305, -0.726127564907074]]),
+]
+
+
+@pytest.mark.parametrize("env_id,kwargs,episodes,ret,last_obs,v_returns,v_last_xy", GOLDEN,
+                         ids=[f"{g[0].split('/')[1]}{'+noise' if g[1] else ''}" for g in GOLDEN])
+def test_seeds_give_the_trajectories_they_gave_before_the_speed_ups(env_id, kwargs, episodes, ret, last_obs,
+                                                                    v_returns, v_last_xy):
+    env = gym.make(env_id, **kwargs)
+    dim = env.action_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    total, n_episodes = 0.0, 0
+    for a in np.random.default_rng(0).uniform(-1, 1, (120, dim)).astype(np.float32):
+        obs, rew, term, trunc, _ = env.step(a)
+        total += rew
+        if term or trunc:
+            n_episodes += 1
+            obs, _ = env.reset()
+    assert (n_episodes, total) == (episodes, ret)
+    np.testing.assert_allclose(obs, last_obs, rtol=0, atol=1e-6)
+    venv = make_vec(env_id, 3, max_episode_steps=25, **kwargs)
+    v_obs, _ = venv.reset(seed=0)
+    v_total = np.zeros(3)
+    for a in np.random.default_rng(1).uniform(-1, 1, (120, 3, dim)).astype(np.float32):
+        v_obs, rew, *_ = venv.step(a)
+        v_total += rew
+    np.testing.assert_array_equal(v_total, v_returns)
+    np.testing.assert_allclose(v_obs[:, :2], v_last_xy, rtol=0, atol=1e-6)
+
+
+def _public_api_step(env, action):
+    """One step of a single env's physics through pymunk's public API only (the envs call the same
+    Chipmunk functions directly): the reference for the fast path."""
+    u = env.unwrapped
+    if isinstance(u, cartpole.CartPoleEnv):
+        force = (float(np.clip(action[0], -1.0, 1.0)) * cartpole.MAX_FORCE, 0.0)
+        for _ in range(cartpole.SUBSTEPS):
+            u._cart.force = force
+            u._space.step(cartpole._H)
+        return np.array([u._cart.position.x, u._cart.velocity.x, -u._pole.angle, -u._pole.angular_velocity])
+    force = tuple(float(f) for f in np.clip(action, -1.0, 1.0) * np.float64(cartnav.MAX_FORCE))
+    for _ in range(cartnav.SUBSTEPS):
+        u._cart.force = force
+        u._space.step(cartnav._H)
+    return np.array([*u._cart.position, *u._cart.velocity])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_direct_chipmunk_calls_match_pymunks_public_api(env_id):
+    """The envs' hot paths call Chipmunk through pymunk's cffi module (a pymunk upgrade could
+    change that module): an env stepped that way and a twin stepped through ``body.force``,
+    ``Space.step`` and ``body.position`` stay identical, bit for bit, walls and resets included."""
+    fast, ref = gym.make(env_id).unwrapped, gym.make(env_id).unwrapped
+    acts = _to_corners(np.zeros((300, 6)), np.random.default_rng(0)) if env_id != CARTPOLE else \
+        np.random.default_rng(0).uniform(-1.2, 1.2, (300, 1)).astype(np.float32)
+    for seed in (0, 1):
+        fast.reset(seed=seed)
+        ref.reset(seed=seed)
+        for a in acts:
+            info = fast.step(a)[4]
+            expected = _public_api_step(ref, a)
+            np.testing.assert_array_equal(info["state"][: len(expected)], expected)
+            ref._state = info["state"]
+            if np.any(np.abs(info["state"][:2]) > (cartpole.X_LIMIT if env_id == CARTPOLE else 2.0)):
+                break
+
+
+@pytest.mark.parametrize("name", ["nav-walls", "obstacle-expert", "ring-random"])
+def test_batched_env_split_over_many_spaces_reproduces_single_envs(name, monkeypatch):
+    """The top-down carts of a batched env live in Spaces of CHUNK carts; with CHUNK = 2 the six
+    carts of the batched-vs-single test sit in three Spaces, and nothing changes."""
+    monkeypatch.setattr(cartnav._CartNavVectorBase, "CHUNK", 2)
+    case = next(c for c in CASES if c[0] == name)
+    test_batched_env_reproduces_single_envs_exactly(*case)
+    venv = make_vec(case[1], 5)
+    venv.reset(seed=0)
+    assert len(venv.unwrapped._space) == 3  # spaces of 2, 2 and 1 carts
+
+
+def test_top_down_spaces_hold_chunk_carts_and_the_docs_say_so():
+    venv = make_vec(NAV, 2 * cartnav._CartNavVectorBase.CHUNK + 1).unwrapped
+    venv.reset(seed=0)
+    assert [len(s.bodies) for s in venv._space][:2] == [cartnav._CartNavVectorBase.CHUNK] * 2
+    for cls in (cartnav.CartNavVectorEnv, cartnav.CartNavObstacleVectorEnv, cartring.CartRingVectorEnv):
+        assert f"Spaces of {cls.CHUNK} carts" in cls.__doc__
+
+
+def test_cartpole_autoreset_restores_the_joints():
+    """An autoreset lets the reset env's joints go slack for the ignored step (that clears their
+    warm-start impulses); afterwards every joint holds again."""
+    venv = make_vec(CARTPOLE, 4, max_episode_steps=5).unwrapped
+    venv.reset(seed=0)
+    act = np.zeros((4, 1), dtype=np.float32)
+    for t in range(12):
+        _, _, term, trunc, info = venv.step(act)
+        assert all(j.max_force == np.inf for pair in venv._joints for j in pair), t
+        # the carts stay on the track (a slack joint would let them fall)
+        assert np.all(np.abs([c.position.y for c in venv._carts]) < 1e-6)
+
+
+def test_normal_blocks_give_each_generator_its_one_row_at_a_time_stream():
+    from gymnasium.utils import seeding
+
+    from il_course.envs._common import NormalBlocks
+
+    n, dim = 3, 4
+    rngs = [seeding.np_random(s)[0] for s in range(n)]
+    refs = [seeding.np_random(s)[0] for s in range(n)]
+    blocks = NormalBlocks(n, dim, block=5)
+    plan = np.random.default_rng(0)
+    for step in range(200):
+        rows = np.flatnonzero(plan.random(n) < 0.7)
+        expected = np.reshape([refs[i].standard_normal(dim) for i in rows], (-1, dim))
+        np.testing.assert_array_equal(blocks.take(rows, rngs), expected)
+        for i in np.flatnonzero(plan.random(n) < 0.1):  # something else draws from generator i
+            blocks.sync(i, rngs[i])
+            assert rngs[i].uniform() == refs[i].uniform()
+        if step == 100:  # a pickled copy continues the same streams
+            blocks, rngs = pickle.loads(pickle.dumps((blocks, rngs)))
+    for i in range(n):
+        blocks.sync(i, rngs[i])
+        blocks.sync(i, rngs[i])  # twice is harmless
+        assert rngs[i].integers(1 << 62) == refs[i].integers(1 << 62)
+
+
+def test_noisy_batched_cartpole_pickles_mid_block_and_continues_like_single_envs():
+    """Pickled right after a reset (a pickled cart-pole loses its joints' warm start, see the
+    class doc), with its normals drawn ahead, a noisy batched env goes on exactly as single envs."""
+    venv = make_vec(CARTPOLE, 3, max_episode_steps=20, obs_noise=NOISE)
+    envs = [gym.make(CARTPOLE, max_episode_steps=20, obs_noise=NOISE) for _ in range(3)]
+    venv.reset(seed=4)
+    for i, env in enumerate(envs):
+        env.reset(seed=4 + i)
+    acts = np.random.default_rng(2).uniform(-1, 1, (90, 3, 1)).astype(np.float32)
+    done = [False] * 3
+    for t, a in enumerate(acts):
+        if t == 45:  # a seedless reset, then a pickled copy with 31 normals of each env drawn ahead
+            v_obs, _ = venv.reset()
+            np.testing.assert_array_equal(v_obs, [env.reset()[0] for env in envs])
+            done = [False] * 3
+            venv = pickle.loads(pickle.dumps(venv))
+            assert venv.unwrapped._noise.pos.tolist() == [1, 1, 1]
+        v_obs = venv.step(a)[0]
+        for i, env in enumerate(envs):
+            if done[i]:
+                obs, _ = env.reset()
+                done[i] = False
+            else:
+                obs, _, term, trunc, _ = env.step(a[i])
+                done[i] = term or trunc
+            np.testing.assert_array_equal(v_obs[i], obs, err_msg=f"step {t}, env {i}")
+    v_obs, _ = venv.reset()  # seedless: each generator continues where one draw per step leaves it
+    np.testing.assert_array_equal(v_obs, [env.reset()[0] for env in envs])

@@ -5,8 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pymunk.batch as pb
 from gymnasium import logger as gym_logger
 from gymnasium.utils import seeding
+from pymunk._chipmunk_cffi import ffi
+from pymunk._chipmunk_cffi import lib as cp
 
 RENDER_MODES = ["rgb_array"]
 
@@ -75,19 +78,6 @@ class RebuildOnUnpickle:
             self._set_sim(self._state.copy())
 
 
-def batch_io(n_bodies: int, fields):
-    """Buffers for ``pymunk.batch`` over a Space of ``n_bodies`` bodies: a force array
-    (n_bodies, 2) float64 that shares memory with its Buffer (write forces into the array, then
-    hand the Buffer to ``set_space_bodies``), a Buffer to read states into, and the float layout
-    of ``fields`` (column offsets, stride)."""
-    import pymunk.batch as pb
-
-    force = np.zeros((n_bodies, 2))
-    force_buf = pb.Buffer()
-    force_buf.set_float_buf(force)
-    return force, force_buf, pb.Buffer(), pb.get_body_layout(fields)
-
-
 def vector_actions(env, actions, act_dim: int) -> np.ndarray:
     """A vector env's ``actions`` checked: (num_envs, act_dim) float32, finite, after a reset."""
     if env._space is None:
@@ -115,10 +105,8 @@ def can_render(env) -> bool:
 # pymunk's Python wrappers cost more than Chipmunk's own work for one cart: about 0.5 us per
 # property set (``body.force = f`` asserts, then calls ``cpBodySetForce``) and 0.8 us per
 # ``Space.step`` (bookkeeping for callbacks and deferred adds the envs never use). The hot paths
-# call the same C functions through pymunk's cffi module (pymunk is pinned in environment.txt);
-# tests/test_envs.py checks them against pymunk's public API, bit for bit.
-from pymunk._chipmunk_cffi import lib as cp  # noqa: E402
-
+# call the same C functions through pymunk's cffi module (``cp``; pymunk is pinned in
+# environment.txt); tests/test_envs.py checks them against pymunk's public API, bit for bit.
 cp_step = cp.cpSpaceStep  # (space._space, dt): what pymunk's Space.step runs
 cp_set_force = cp.cpBodySetForce  # (body._body, (fx, fy))
 cp_set_position = cp.cpBodySetPosition
@@ -131,17 +119,60 @@ cp_angle = cp.cpBodyGetAngle
 cp_angular_velocity = cp.cpBodyGetAngularVelocity
 
 
-def step_space(space, dt: float, substeps: int, force_buf=None) -> None:
-    """``substeps`` pymunk steps of ``dt``; before each, the forces of ``force_buf`` (a
-    ``pymunk.batch.Buffer`` over all bodies) are written to the bodies (pymunk zeroes them after
-    every step)."""
-    import pymunk.batch as pb
+def body_rows(space, bodies) -> tuple[np.ndarray, int]:
+    """Where each of ``bodies`` sits in ``space``'s body order (the order ``pymunk.batch`` reads
+    and writes bodies in), and how many bodies that order holds."""
+    ids = pb.Buffer()
+    pb.get_space_bodies(space, pb.BodyFields.BODY_ID, ids)
+    row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
+    return np.array([row_of[b.id] for b in bodies]), len(row_of)
 
-    c = space._space
-    for _ in range(substeps):
-        if force_buf is not None:
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, force_buf)
-        cp_step(c, dt)
+
+class SpaceIO:
+    """Steps one pymunk Space with forces on all its bodies and reads their state back, as
+    ``pymunk.batch.set_space_bodies`` / ``get_space_bodies`` do, with the per-call setup (a
+    ``pmBatchedData`` struct for each direction) done once.
+
+    ``force``: (n_bodies, 2) float64 array, in the Space's body order, that the caller writes
+    (a view into a bigger array is fine); ``fields``: the ``pymunk.batch.BodyFields`` to read.
+    """
+
+    def __init__(self, space, force: np.ndarray, fields):
+        self.space, self._cp = space, space._space
+        self._force_buf = pb.Buffer()
+        self._force_buf.set_float_buf(force)  # shares memory with ``force``
+        self._read_buf = pb.Buffer()
+        self._put = self._data(pb.BodyFields.FORCE, self._force_buf)
+        self._get = self._data(fields, self._read_buf)
+        self._put_fn = ffi.addressof(cp, "pmSpaceBodySetIteratorFuncBatched")
+        self._get_fn = ffi.addressof(cp, "pmSpaceBodyGetIteratorFuncBatched")
+
+    @staticmethod
+    def _data(fields, buf):
+        data = ffi.new("pmBatchedData *")
+        data.fields = fields.value
+        data.floatArray = buf._float_arr
+        data.intArray = buf._int_arr
+        return data
+
+    def step(self, dt: float, substeps: int) -> None:
+        """``substeps`` Space steps of ``dt``, the forces written to the bodies before each
+        (pymunk zeroes them after every step)."""
+        space, arr, put, put_fn = self._cp, self._force_buf._float_arr, self._put, self._put_fn
+        n = arr.num
+        for _ in range(substeps):
+            arr.num = 0  # set_space_bodies reads the records from the start
+            cp.cpSpaceEachBody(space, put_fn, put)
+            arr.num = n
+            cp_step(space, dt)
+
+    def read(self) -> np.ndarray:
+        """The bodies' state records: flat float64, ``fields`` layout, body order (a view into
+        pymunk's buffer, valid until the next read)."""
+        buf = self._read_buf
+        buf._float_arr.num = buf._int_arr.num = 0  # Buffer.clear()
+        cp.cpSpaceEachBody(self._cp, self._get_fn, self._get)
+        return np.frombuffer(buf.float_buf(), dtype=np.float64)
 
 
 def detach_shape(space, shape) -> None:

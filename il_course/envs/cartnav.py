@@ -262,36 +262,6 @@ _VECTOR_DOC = """
 """
 
 
-def _body_rows(space: pymunk.Space, carts) -> tuple[np.ndarray, int]:
-    """Where each cart sits in pymunk's body order in ``space`` (``pymunk.batch`` reads and writes
-    bodies in that order), and how many bodies that order holds."""
-    ids = pb.Buffer()
-    pb.get_space_bodies(space, pb.BodyFields.BODY_ID, ids)
-    row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
-    return np.array([row_of[c.id] for c in carts]), len(row_of)
-
-
-class _Chunk:
-    """A Space of some of a batched env's carts, with its ``pymunk.batch`` buffers: ``force``
-    (its bodies, 2) is a view into the env's force array, sent to the bodies before every
-    substep."""
-
-    def __init__(self, space: pymunk.Space, force: np.ndarray):
-        self.space = space
-        self.force_buf = pb.Buffer()
-        self.force_buf.set_float_buf(force)
-        self.read_buf = pb.Buffer()
-
-    def step(self, substeps: int) -> np.ndarray:
-        """Step the Space ``substeps`` times; the bodies' position and velocity records after it
-        (flat float64, ``_STATE_FIELDS`` layout, body order)."""
-        _common.step_space(self.space, _H, substeps, self.force_buf)
-        buf = self.read_buf
-        buf.clear()
-        pb.get_space_bodies(self.space, _STATE_FIELDS, buf)
-        return np.frombuffer(buf.float_buf(), dtype=np.float64)
-
-
 class _CartNavBase(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
     _SIM_ATTRS = ("_space", "_cart")
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 20}
@@ -410,18 +380,18 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         self._space = None
 
     def _set_sim(self, states: np.ndarray) -> None:
-        """One pymunk Space per CHUNK carts (:class:`_Chunk`), their forces in one array."""
+        """One pymunk Space per CHUNK carts, each stepped through a ``_common.SpaceIO``."""
         builds = [_build(states[lo : lo + self.CHUNK]) for lo in range(0, len(states), self.CHUNK)]
         rows, offsets, off = [], [], 0
         for space, carts, _ in builds:
-            local_rows, n_bodies = _body_rows(space, carts)
+            local_rows, n_bodies = _common.body_rows(space, carts)  # the carts and the walls' static body
             rows.append(off + local_rows)
             offsets.append((off, n_bodies))
             off += n_bodies
-        self._cart_rows = np.concatenate(rows)  # each cart's row in the chunks' bodies, end to end
-        # forces (all bodies, [fx, fy]) written in place; each chunk sends its rows through a Buffer
-        self._force = np.zeros((off, 2))
-        self._chunks = [_Chunk(space, self._force[o : o + nb]) for (space, _, _), (o, nb) in zip(builds, offsets)]
+        self._cart_rows = np.concatenate(rows)  # each cart's row in the Spaces' bodies, end to end
+        self._force = np.zeros((off, 2))  # forces of all bodies, written in place
+        self._chunks = [_common.SpaceIO(space, self._force[o : o + nb], _STATE_FIELDS)
+                        for (space, _, _), (o, nb) in zip(builds, offsets)]
         self._carts = [c for _, carts, _ in builds for c in carts]
         self._shapes = [sh for _, _, shapes in builds for sh in shapes]
         self._chunk_of = [ch for ch, (_, carts, _) in zip(self._chunks, builds) for _ in carts]
@@ -473,7 +443,10 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
             for i in np.flatnonzero(self._prev_done):
                 _common.detach_shape(self._chunk_of[i].space, self._shapes[i])
         self._force[self._cart_rows] = np.clip(act, -1.0, 1.0).astype(np.float64) * MAX_FORCE
-        recs = [ch.step(SUBSTEPS) for ch in self._chunks]
+        recs = []
+        for ch in self._chunks:  # all substeps of one Space, then the next (its bodies stay in cache)
+            ch.step(_H, SUBSTEPS)
+            recs.append(ch.read())
         rec = (recs[0] if len(recs) == 1 else np.concatenate(recs)).reshape(-1, self._stride)[self._cart_rows]
         old = self._state
         state = np.empty_like(old)

@@ -84,7 +84,7 @@ def _place(cart: pymunk.Body, pole: pymunk.Body, state) -> None:
     theta is measured clockwise from upright (positive = the pole leans towards +x); pymunk
     angles are counter-clockwise, hence the minus signs.
     """
-    x, x_dot, theta, theta_dot = (float(v) for v in state)
+    x, x_dot, theta, theta_dot = state.tolist() if isinstance(state, np.ndarray) else map(float, state)
     s, c = math.sin(theta), math.cos(theta)
     cart, pole = cart._body, pole._body  # pymunk's setters, without their Python wrappers
     _common.cp_set_position(cart, (x, 0.0))
@@ -123,14 +123,18 @@ def _build(states: np.ndarray):
     return space, carts, poles, joints
 
 
-def _terminated(x, theta):
-    return (x < -X_LIMIT) | (x > X_LIMIT) | (theta < -THETA_LIMIT) | (theta > THETA_LIMIT)
+def _terminated(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """|x| > X_LIMIT or |theta| > THETA_LIMIT (exactly x < -X_LIMIT or x > X_LIMIT, ..., NaN included)."""
+    return (np.abs(x) > X_LIMIT) | (np.abs(theta) > THETA_LIMIT)
 
 
 def _release(joints, max_force: float) -> None:
-    """Set the max force of a cart-pole's (groove, pivot) joints: 0 frees the cart and the pole."""
-    for joint in joints:
-        _common.cp.cpConstraintSetMaxForce(joint._constraint, max_force)
+    """Set the max force of a cart-pole's (groove, pivot) joints, given as their Chipmunk
+    pointers (``joint._constraint``): 0 frees the cart and the pole, inf (pymunk's default)
+    holds them."""
+    groove, pivot = joints
+    _common.cp.cpConstraintSetMaxForce(groove, max_force)
+    _common.cp.cpConstraintSetMaxForce(pivot, max_force)
 
 
 def _render_frame(state: np.ndarray) -> np.ndarray:
@@ -271,7 +275,7 @@ class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
 
 
 class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
-    _SIM_ATTRS = ("_space", "_carts", "_poles", "_joints", "_force", "_force_buf", "_read_buf")
+    _SIM_ATTRS = ("_space", "_carts", "_poles", "_joints", "_joint_ptrs", "_force", "_cart_fx", "_io")
     __doc__ = "N cart-poles simulated in one pymunk Space (``gymnasium.make_vec``)." + _DOC + """
     ## Batching
     ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N,
@@ -324,14 +328,18 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
     # -- simulation plumbing ------------------------------------------------------------------
     def _set_sim(self, states: np.ndarray) -> None:
         self._space, self._carts, self._poles, self._joints = _build(states)
-        ids = pb.Buffer()
-        pb.get_space_bodies(self._space, pb.BodyFields.BODY_ID, ids)
-        row_of = {int(b): r for r, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
-        n_bodies = len(row_of)  # the carts, the poles and the static body the grooves use
-        self._cart_rows = np.array([row_of[c.id] for c in self._carts])
-        self._pole_rows = np.array([row_of[p.id] for p in self._poles])
-        # forces (n_bodies, [fx, fy]) in body order, written in place and sent through _force_buf
-        self._force, self._force_buf, self._read_buf, layout = _common.batch_io(n_bodies, _STATE_FIELDS)
+        # body order: the carts, the poles and the static body the grooves use
+        cart_rows, n_bodies = _common.body_rows(self._space, self._carts)
+        pole_rows, _ = _common.body_rows(self._space, self._poles)
+        n = len(states)
+        if np.array_equal(cart_rows, np.arange(0, 2 * n, 2)) and np.array_equal(pole_rows, cart_rows + 1):
+            cart_rows, pole_rows = slice(0, 2 * n, 2), slice(1, 2 * n, 2)  # as _build adds them: views, no gathers
+        self._cart_rows, self._pole_rows = cart_rows, pole_rows
+        self._force = np.zeros((n_bodies, 2))  # forces in body order, written in place
+        self._cart_fx = self._force[cart_rows, 0] if isinstance(cart_rows, slice) else None  # a view
+        self._joint_ptrs = [(g._constraint, p._constraint) for g, p in self._joints]
+        self._io = _common.SpaceIO(self._space, self._force, _STATE_FIELDS)
+        layout = pb.get_body_layout(_STATE_FIELDS)
         self._stride = layout.float_stride
         self._col_angle = layout[pb.BodyFields.ANGLE][0]
         self._col_x = layout[pb.BodyFields.POSITION][0]
@@ -340,26 +348,26 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         self._state = states
 
     def _read_state(self) -> np.ndarray:
-        buf = self._read_buf
-        buf.clear()
-        pb.get_space_bodies(self._space, _STATE_FIELDS, buf)
-        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+        rec = self._io.read().reshape(-1, self._stride)
         cart, pole = rec[self._cart_rows], rec[self._pole_rows]
         state = np.empty((self.num_envs, 4))
         state[:, 0] = cart[:, self._col_x]
         state[:, 1] = cart[:, self._col_vx]
-        state[:, 2] = -pole[:, self._col_angle]
-        state[:, 3] = -pole[:, self._col_w]
+        np.negative(pole[:, self._col_angle], out=state[:, 2])
+        np.negative(pole[:, self._col_w], out=state[:, 3])
         return state
 
-    def _reset_row(self, i: int) -> None:
-        """Start a new episode in env i (its joints slack since the start of this step)."""
-        _release(self._joints[i], math.inf)
-        if self._noise is not None:
-            self._noise.sync(i, self._rngs[i])
-        state = _initial_state(self._rngs[i])
-        _place(self._carts[i], self._poles[i], state)
-        self._state[i] = state
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Start a new episode in the envs of ``rows`` (their joints slack since this step began)."""
+        rngs, noise, new = self._rngs, self._noise, []
+        for i in rows:
+            _release(self._joint_ptrs[i], math.inf)
+            if noise is not None:
+                noise.sync(i, rngs[i])
+            state = _initial_state(rngs[i])
+            _place(self._carts[i], self._poles[i], state)
+            new.append(state)
+        self._state[rows] = new
 
     def _observe_rows(self, obs: np.ndarray, rows: np.ndarray) -> None:
         if self._std is None:
@@ -399,9 +407,14 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         rows = np.flatnonzero(done) if done.any() else None
         if rows is not None:  # these envs restart after this step: their carts run free in it
             for i in rows:
-                _release(self._joints[i], 0.0)
-        self._force[self._cart_rows, 0] = np.clip(act[:, 0], -1.0, 1.0).astype(np.float64) * MAX_FORCE
-        _common.step_space(self._space, _H, SUBSTEPS, self._force_buf)
+                _release(self._joint_ptrs[i], 0.0)
+        # (np.clip(a, -1, 1).astype(np.float64) * MAX_FORCE, bit for bit: actions are finite)
+        a = np.minimum(np.maximum(act[:, 0], -1.0), 1.0)
+        if self._cart_fx is not None:
+            np.multiply(a, MAX_FORCE, out=self._cart_fx, dtype=np.float64)
+        else:
+            self._force[self._cart_rows, 0] = np.multiply(a, MAX_FORCE, dtype=np.float64)
+        self._io.step(_H, SUBSTEPS)
         self._state = state = self._read_state()
         terminated = _terminated(state[:, 0], state[:, 2])
         self._steps += 1
@@ -411,14 +424,15 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
             truncated = self._steps >= self.max_episode_steps
         reward = np.ones(self.num_envs)
         is_success = ~terminated
-        if rows is None:
-            obs = state.astype(np.float32) if self._std is None else _noisy(
-                state, self._std, self._noise.take(self._all_rows, self._rngs))
+        if self._std is None:
+            obs = state.astype(np.float32)  # (the reset rows are overwritten below)
+        elif rows is None:
+            obs = _noisy(state, self._std, self._noise.take(self._all_rows, self._rngs))
         else:
             obs = np.empty((self.num_envs, 4), dtype=np.float32)
             self._observe_rows(obs, np.flatnonzero(~done))
-            for i in rows:
-                self._reset_row(i)
+        if rows is not None:
+            self._reset_rows(rows)
             self._steps[rows] = 0
             reward[rows] = 0.0
             terminated[rows] = False

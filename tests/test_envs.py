@@ -509,11 +509,13 @@ def test_direct_chipmunk_calls_match_pymunks_public_api(env_id):
                 break
 
 
-@pytest.mark.parametrize("name", ["nav-walls", "obstacle-expert", "ring-random"])
+@pytest.mark.parametrize("name", ["cartpole-random", "cartpole-noise-expert", "nav-walls", "obstacle-expert",
+                                  "ring-random"])
 def test_batched_env_split_over_many_spaces_reproduces_single_envs(name, monkeypatch):
-    """The top-down carts of a batched env live in Spaces of CHUNK carts; with CHUNK = 2 the six
-    carts of the batched-vs-single test sit in three Spaces, and nothing changes."""
+    """A batched env's carts live in Spaces of CHUNK carts; with CHUNK = 2 the six carts of the
+    batched-vs-single test sit in three Spaces, and nothing changes."""
     monkeypatch.setattr(cartnav._CartNavVectorBase, "CHUNK", 2)
+    monkeypatch.setattr(cartpole.CartPoleVectorEnv, "CHUNK", 2)
     case = next(c for c in CASES if c[0] == name)
     test_batched_env_reproduces_single_envs_exactly(*case)
     venv = make_vec(case[1], 5)
@@ -521,12 +523,15 @@ def test_batched_env_split_over_many_spaces_reproduces_single_envs(name, monkeyp
     assert len(venv.unwrapped._space) == 3  # spaces of 2, 2 and 1 carts
 
 
-def test_top_down_spaces_hold_chunk_carts_and_the_docs_say_so():
-    venv = make_vec(NAV, 2 * cartnav._CartNavVectorBase.CHUNK + 1).unwrapped
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_batched_spaces_hold_chunk_carts_and_the_docs_say_so(env_id):
+    cls = type(make_vec(env_id, 1).unwrapped)
+    venv = make_vec(env_id, 2 * cls.CHUNK + 1).unwrapped
     venv.reset(seed=0)
-    assert [len(s.bodies) for s in venv._space][:2] == [cartnav._CartNavVectorBase.CHUNK] * 2
-    for cls in (cartnav.CartNavVectorEnv, cartnav.CartNavObstacleVectorEnv, cartring.CartRingVectorEnv):
-        assert f"Spaces of {cls.CHUNK} carts" in cls.__doc__
+    per_cart = 2 if env_id == CARTPOLE else 1  # a cart-pole is two bodies
+    assert [len(s.bodies) for s in venv._space] == [per_cart * cls.CHUNK] * 2 + [per_cart]
+    assert f"Spaces of {cls.CHUNK} carts" in cls.__doc__
+
 
 
 def test_cartpole_autoreset_restores_the_joints():

@@ -8,7 +8,7 @@
 | ``il_course/CartRing-v0``     | :class:`CartRingEnv`            | :class:`CartRingVectorEnv`       | 400 (20 s); the horizon is a task parameter |
 
 ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` simulates the N
-envs together (the cart-poles in one pymunk Space, the top-down carts in Spaces of 64) and,
+envs together (in pymunk Spaces of 256 cart-poles or 64 top-down carts) and,
 seeded alike, reproduces N single envs exactly. Every reset and
 step info holds the true state ``info["state"]`` and ``info["is_success"]``.
 """

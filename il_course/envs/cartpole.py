@@ -1,4 +1,4 @@
-"""``il_course/CartPole-v0``: a pymunk cart-pole, as one env and as a batch of N in one Space.
+"""``il_course/CartPole-v0``: a pymunk cart-pole, as one env and as a batch of N (in Spaces of 256).
 
 The two classes share every piece of physics (``_build``, ``_place``, ``_new_joints``) and every
 formula, so N single envs and one batched env with the same seeds and actions give bit-identical
@@ -275,13 +275,13 @@ class CartPoleEnv(_common.RebuildOnUnpickle, gym.Env[np.ndarray, np.ndarray]):
 
 
 class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
-    _SIM_ATTRS = ("_space", "_carts", "_poles", "_joints", "_joint_ptrs", "_force", "_cart_fx", "_io")
-    __doc__ = "N cart-poles simulated in one pymunk Space (``gymnasium.make_vec``)." + _DOC + """
+    _SIM_ATTRS = ("_space", "_chunks", "_carts", "_poles", "_joints", "_joint_ptrs", "_force")
+    __doc__ = "N cart-poles simulated in pymunk Spaces of 256 carts (``gymnasium.make_vec``)." + _DOC + """
     ## Batching
     ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N,
-    vectorization_mode="vector_entry_point", obs_noise=0.0)``. All N carts live in one Space
-    (they have no shapes, so they cannot touch); forces are written and states read for all
-    bodies at once with ``pymunk.batch``. Observations (N, 4) float32, rewards (N,) float64,
+    vectorization_mode="vector_entry_point", obs_noise=0.0)``. The carts live in pymunk Spaces
+    of 256 carts each (they have no shapes, so they cannot touch); forces are written and
+    states read for all bodies of a Space at once with ``pymunk.batch``. Observations (N, 4) float32, rewards (N,) float64,
     terminated/truncated (N,) bool; infos follow gymnasium's dict-of-arrays convention:
     ``info["state"]`` (N, 4) float64, ``info["is_success"]`` (N,) bool, each with an all-True
     mask ``info["_state"]``, ``info["_is_success"]``.
@@ -302,6 +302,9 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
     """
 
     metadata = {"render_modes": _common.RENDER_MODES, "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    # cart-poles per pymunk Space: stepping one Space of thousands of bodies and joints runs out
+    # of cache; Spaces of CHUNK keep the cost per cart-pole flat in N (benchmarks/bench_envs.py)
+    CHUNK = 256
 
     def __init__(
         self,
@@ -327,18 +330,24 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
 
     # -- simulation plumbing ------------------------------------------------------------------
     def _set_sim(self, states: np.ndarray) -> None:
-        self._space, self._carts, self._poles, self._joints = _build(states)
-        # body order: the carts, the poles and the static body the grooves use
-        cart_rows, n_bodies = _common.body_rows(self._space, self._carts)
-        pole_rows, _ = _common.body_rows(self._space, self._poles)
-        n = len(states)
-        if np.array_equal(cart_rows, np.arange(0, 2 * n, 2)) and np.array_equal(pole_rows, cart_rows + 1):
-            cart_rows, pole_rows = slice(0, 2 * n, 2), slice(1, 2 * n, 2)  # as _build adds them: views, no gathers
-        self._cart_rows, self._pole_rows = cart_rows, pole_rows
-        self._force = np.zeros((n_bodies, 2))  # forces in body order, written in place
-        self._cart_fx = self._force[cart_rows, 0] if isinstance(cart_rows, slice) else None  # a view
+        """One pymunk Space per CHUNK cart-poles, each stepped through a ``_common.SpaceIO``."""
+        builds = [_build(states[lo : lo + self.CHUNK]) for lo in range(0, len(states), self.CHUNK)]
+        cart_rows, pole_rows, offsets, off = [], [], [], 0
+        for space, carts, poles, _ in builds:  # body order: the carts, the poles, the static body
+            rows, n_bodies = _common.body_rows(space, carts)
+            cart_rows.append(off + rows)
+            pole_rows.append(off + _common.body_rows(space, poles)[0])
+            offsets.append((off, n_bodies))
+            off += n_bodies
+        self._cart_rows, self._pole_rows = np.concatenate(cart_rows), np.concatenate(pole_rows)
+        self._force = np.zeros((off, 2))  # forces of all bodies, written in place
+        self._chunks = [_common.SpaceIO(space, self._force[o : o + nb], _STATE_FIELDS)
+                        for (space, *_), (o, nb) in zip(builds, offsets)]
+        self._space = tuple(ch.space for ch in self._chunks)
+        self._carts = [c for _, carts, _, _ in builds for c in carts]
+        self._poles = [p for _, _, poles, _ in builds for p in poles]
+        self._joints = [j for *_, joints in builds for j in joints]
         self._joint_ptrs = [(g._constraint, p._constraint) for g, p in self._joints]
-        self._io = _common.SpaceIO(self._space, self._force, _STATE_FIELDS)
         layout = pb.get_body_layout(_STATE_FIELDS)
         self._stride = layout.float_stride
         self._col_angle = layout[pb.BodyFields.ANGLE][0]
@@ -347,8 +356,13 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         self._col_w = layout[pb.BodyFields.ANGULAR_VELOCITY][0]
         self._state = states
 
-    def _read_state(self) -> np.ndarray:
-        rec = self._io.read().reshape(-1, self._stride)
+    def _advance(self) -> np.ndarray:
+        """One env step of every Space (the forces in ``_force``); the new states (N, 4)."""
+        recs = []
+        for ch in self._chunks:  # all substeps of one Space, then the next (its bodies stay in cache)
+            ch.step(_H, SUBSTEPS)
+            recs.append(ch.read())
+        rec = (recs[0] if len(recs) == 1 else np.concatenate(recs)).reshape(-1, self._stride)
         cart, pole = rec[self._cart_rows], rec[self._pole_rows]
         state = np.empty((self.num_envs, 4))
         state[:, 0] = cart[:, self._col_x]
@@ -410,12 +424,8 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
                 _release(self._joint_ptrs[i], 0.0)
         # (np.clip(a, -1, 1).astype(np.float64) * MAX_FORCE, bit for bit: actions are finite)
         a = np.minimum(np.maximum(act[:, 0], -1.0), 1.0)
-        if self._cart_fx is not None:
-            np.multiply(a, MAX_FORCE, out=self._cart_fx, dtype=np.float64)
-        else:
-            self._force[self._cart_rows, 0] = np.multiply(a, MAX_FORCE, dtype=np.float64)
-        self._io.step(_H, SUBSTEPS)
-        self._state = state = self._read_state()
+        self._force[self._cart_rows, 0] = np.multiply(a, MAX_FORCE, dtype=np.float64)
+        self._state = state = self._advance()
         terminated = _terminated(state[:, 0], state[:, 2])
         self._steps += 1
         if self.max_episode_steps is None:

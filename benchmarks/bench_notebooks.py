@@ -71,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("paths", nargs="*", help="notebooks to time (default: every lecture and solution)")
     args = parser.parse_args(argv)
     notebooks = [Path(p).resolve() for p in args.paths] or default_notebooks()
+    missing = [str(p) for p in notebooks if not p.is_file()]
+    if missing:
+        parser.error(f"no such notebook: {', '.join(missing)}")
     width = max([len(str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p)) for p in notebooks] + [8])
     print(f"{'notebook':<{width}}  {'kind':<8} {'CPU s':>7} {'wall s':>7} {'target':>7} {'limit':>6}  "
           f"target  limit", flush=True)

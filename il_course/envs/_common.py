@@ -1,4 +1,5 @@
-"""Plumbing shared by the cart environments: seeds, render-mode checks, vector-env infos."""
+"""Plumbing shared by the cart environments: seeds, render-mode checks, vector-env infos, direct
+calls into Chipmunk for the hot paths (:class:`SpaceIO`), normals drawn ahead (:class:`NormalBlocks`)."""
 
 from __future__ import annotations
 

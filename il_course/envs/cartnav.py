@@ -442,7 +442,9 @@ class _CartNavVectorBase(_common.RebuildOnUnpickle, VectorEnv):
         if self._prev_done.any():  # these envs restart after this step (_reset_one): shapes out
             for i in np.flatnonzero(self._prev_done):
                 _common.detach_shape(self._chunk_of[i].space, self._shapes[i])
-        self._force[self._cart_rows] = np.clip(act, -1.0, 1.0).astype(np.float64) * MAX_FORCE
+        # (np.clip(act, -1, 1).astype(np.float64) * MAX_FORCE, bit for bit: actions are finite)
+        clipped = np.minimum(np.maximum(act, -1.0), 1.0)
+        self._force[self._cart_rows] = np.multiply(clipped, MAX_FORCE, dtype=np.float64)
         recs = []
         for ch in self._chunks:  # all substeps of one Space, then the next (its bodies stay in cache)
             ch.step(_H, SUBSTEPS)

@@ -281,10 +281,10 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
     ``gymnasium.make_vec("il_course/CartPole-v0", num_envs=N,
     vectorization_mode="vector_entry_point", obs_noise=0.0)``. The carts live in pymunk Spaces
     of 256 carts each (they have no shapes, so they cannot touch); forces are written and
-    states read for all bodies of a Space at once with ``pymunk.batch``. Observations (N, 4) float32, rewards (N,) float64,
-    terminated/truncated (N,) bool; infos follow gymnasium's dict-of-arrays convention:
-    ``info["state"]`` (N, 4) float64, ``info["is_success"]`` (N,) bool, each with an all-True
-    mask ``info["_state"]``, ``info["_is_success"]``.
+    states read for all bodies of a Space at once with ``pymunk.batch``. Observations (N, 4)
+    float32, rewards (N,) float64, terminated/truncated (N,) bool; infos follow gymnasium's
+    dict-of-arrays convention: ``info["state"]`` (N, 4) float64, ``info["is_success"]`` (N,)
+    bool, each with an all-True mask ``info["_state"]``, ``info["_is_success"]``.
 
     ``reset(seed=s)`` seeds env i with s + i, ``reset(seed=[s_0, ..., s_{N-1}])`` with s_i: env i
     then reproduces ``gymnasium.make("il_course/CartPole-v0").reset(seed=s_i)`` exactly, step by

@@ -22,7 +22,9 @@ notebook fails to execute or exceeds its hard limit.
 from __future__ import annotations
 
 import argparse
+import re
 import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -58,9 +60,12 @@ def run(path: Path, timeout: int = 600) -> tuple[float, float, str | None]:
     cpu0, own0, wall0 = _children_cpu(), time.process_time(), time.perf_counter()
     error = None
     try:
-        client.execute()  # starts the kernel, runs every cell, shuts the kernel down and reaps it
+        # starts the kernel, runs every cell, shuts the kernel down and reaps it; the kernel
+        # process's own stderr (ipykernel's start-up warnings) is dropped, cell output is not
+        client.execute(stderr=subprocess.DEVNULL)
     except Exception as exc:  # noqa: BLE001 - report it and go on to the next notebook
-        error = f"{type(exc).__name__}: {str(exc).strip().splitlines()[-1] if str(exc).strip() else ''}"[:160]
+        text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()  # (tracebacks come with terminal colours)
+        error = f"{type(exc).__name__}: {text.splitlines()[-1] if text else ''}"[:160]
     wall = time.perf_counter() - wall0
     cpu = _children_cpu() - cpu0 + time.process_time() - own0
     return cpu, wall, error

@@ -128,15 +128,6 @@ def _terminated(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return (np.abs(x) > X_LIMIT) | (np.abs(theta) > THETA_LIMIT)
 
 
-def _release(joints, max_force: float) -> None:
-    """Set the max force of a cart-pole's (groove, pivot) joints, given as their Chipmunk
-    pointers (``joint._constraint``): 0 frees the cart and the pole, inf (pymunk's default)
-    holds them."""
-    groove, pivot = joints
-    _common.cp.cpConstraintSetMaxForce(groove, max_force)
-    _common.cp.cpConstraintSetMaxForce(pivot, max_force)
-
-
 def _render_frame(state: np.ndarray) -> np.ndarray:
     """(400, 600, 3) uint8 picture of one cart-pole state."""
     width, height, scale = 600, 400, 600 / (2 * X_LIMIT)  # px, px, px per m
@@ -340,6 +331,12 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
             offsets.append((off, n_bodies))
             off += n_bodies
         self._cart_rows, self._pole_rows = np.concatenate(cart_rows), np.concatenate(pole_rows)
+        # as _build adds them, each Space's bodies are cart, pole, cart, pole, ..., static body:
+        # then the records of all Spaces without their static bodies alternate cart and pole
+        sizes = [2 * len(carts) for _, carts, _, _ in builds]
+        lo = np.repeat([o for o, _ in offsets], sizes) + np.concatenate([np.arange(k) for k in sizes])
+        regular = np.array_equal(np.ravel(np.c_[self._cart_rows, self._pole_rows]), lo)
+        self._pair_rows = sizes if regular else None
         self._force = np.zeros((off, 2))  # forces of all bodies, written in place
         self._chunks = [_common.SpaceIO(space, self._force[o : o + nb], _STATE_FIELDS)
                         for (space, *_), (o, nb) in zip(builds, offsets)]
@@ -362,8 +359,14 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         for ch in self._chunks:  # all substeps of one Space, then the next (its bodies stay in cache)
             ch.step(_H, SUBSTEPS)
             recs.append(ch.read())
-        rec = (recs[0] if len(recs) == 1 else np.concatenate(recs)).reshape(-1, self._stride)
-        cart, pole = rec[self._cart_rows], rec[self._pole_rows]
+        stride = self._stride
+        if self._pair_rows is not None:  # views: rows 0, 2, 4, ... are the carts
+            rec = recs[0].reshape(-1, stride)[: self._pair_rows[0]] if len(recs) == 1 else np.concatenate(
+                [r.reshape(-1, stride)[:k] for r, k in zip(recs, self._pair_rows)])
+            cart, pole = rec[0::2], rec[1::2]
+        else:
+            rec = (recs[0] if len(recs) == 1 else np.concatenate(recs)).reshape(-1, stride)
+            cart, pole = rec[self._cart_rows], rec[self._pole_rows]
         state = np.empty((self.num_envs, 4))
         state[:, 0] = cart[:, self._col_x]
         state[:, 1] = cart[:, self._col_vx]
@@ -373,21 +376,18 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Start a new episode in the envs of ``rows`` (their joints slack since this step began)."""
-        rngs, noise, new = self._rngs, self._noise, []
+        rngs, noise, ptrs, new = self._rngs, self._noise, self._joint_ptrs, []
+        set_max_force, inf = _common.cp.cpConstraintSetMaxForce, math.inf
         for i in rows:
-            _release(self._joint_ptrs[i], math.inf)
+            groove, pivot = ptrs[i]
+            set_max_force(groove, inf)  # the joints hold again
+            set_max_force(pivot, inf)
             if noise is not None:
                 noise.sync(i, rngs[i])
             state = _initial_state(rngs[i])
             _place(self._carts[i], self._poles[i], state)
             new.append(state)
         self._state[rows] = new
-
-    def _observe_rows(self, obs: np.ndarray, rows: np.ndarray) -> None:
-        if self._std is None:
-            obs[rows] = self._state[rows]
-        else:
-            obs[rows] = _noisy(self._state[rows], self._std, self._noise.take(rows, self._rngs))
 
     def _infos(self, is_success: np.ndarray) -> dict[str, np.ndarray]:
         n = self.num_envs
@@ -411,44 +411,46 @@ class CartPoleVectorEnv(_common.RebuildOnUnpickle, VectorEnv):
         if self._std is None:
             obs = states.astype(np.float32)
         else:
-            obs = np.empty((n, 4), dtype=np.float32)
-            self._observe_rows(obs, np.arange(n))
+            obs = _noisy(states, self._std, self._noise.take(self._all_rows, self._rngs))
         return obs, self._infos(np.zeros(n, dtype=np.bool_))
 
     def step(self, actions):
         act = _common.vector_actions(self, actions, 1)
         done = self._prev_done
         rows = np.flatnonzero(done) if done.any() else None
-        if rows is not None:  # these envs restart after this step: their carts run free in it
+        if rows is not None:
+            # these envs restart after this step: their joints go slack for it (max force 0 clamps
+            # the joints' accumulated impulses to 0, so the new episode starts without warm-start
+            # impulses, as in a fresh Space); _reset_rows makes them hold again
+            set_max_force, ptrs = _common.cp.cpConstraintSetMaxForce, self._joint_ptrs
             for i in rows:
-                _release(self._joint_ptrs[i], 0.0)
+                groove, pivot = ptrs[i]
+                set_max_force(groove, 0.0)
+                set_max_force(pivot, 0.0)
         # (np.clip(a, -1, 1).astype(np.float64) * MAX_FORCE, bit for bit: actions are finite)
         a = np.minimum(np.maximum(act[:, 0], -1.0), 1.0)
         self._force[self._cart_rows, 0] = np.multiply(a, MAX_FORCE, dtype=np.float64)
         self._state = state = self._advance()
-        terminated = _terminated(state[:, 0], state[:, 2])
         self._steps += 1
+        if rows is not None:  # the new episodes' first states replace the ignored step's
+            self._reset_rows(rows)
+            self._steps[rows] = 0
+        terminated = _terminated(state[:, 0], state[:, 2])
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=np.bool_)
         else:
             truncated = self._steps >= self.max_episode_steps
         reward = np.ones(self.num_envs)
-        is_success = ~terminated
-        if self._std is None:
-            obs = state.astype(np.float32)  # (the reset rows are overwritten below)
-        elif rows is None:
-            obs = _noisy(state, self._std, self._noise.take(self._all_rows, self._rngs))
-        else:
-            obs = np.empty((self.num_envs, 4), dtype=np.float32)
-            self._observe_rows(obs, np.flatnonzero(~done))
         if rows is not None:
-            self._reset_rows(rows)
-            self._steps[rows] = 0
+            terminated[rows] = False  # (a start is always within the limits; said for clarity)
             reward[rows] = 0.0
-            terminated[rows] = False
-            truncated[rows] = False
+        is_success = ~terminated
+        if rows is not None:
             is_success[rows] = False
-            self._observe_rows(obs, rows)
+        if self._std is None:
+            obs = state.astype(np.float32)
+        else:  # every env's next normals: the reset envs' come after their new start's draws
+            obs = _noisy(state, self._std, self._noise.take(self._all_rows, self._rngs))
         self._prev_done = terminated | truncated
         return obs, reward, terminated, truncated, self._infos(is_success)
 

@@ -136,6 +136,7 @@ class SpaceIO:
 
     ``force``: (n_bodies, 2) float64 array, in the Space's body order, that the caller writes
     (a view into a bigger array is fine); ``fields``: the ``pymunk.batch.BodyFields`` to read.
+    The Space must keep its bodies (the envs reset a cart by moving it, never by replacing it).
     """
 
     def __init__(self, space, force: np.ndarray, fields):

@@ -110,7 +110,7 @@ def time_vector(env_id: str, n: int, steps: int) -> tuple[float, float]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the best is kept")
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved repeats; the best is kept")
     parser.add_argument("--scale", type=float, default=1.0, help="multiply the number of steps (longer, steadier)")
     args = parser.parse_args(argv)
     ours = (*ENV_IDS, NOISY)

@@ -36,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     dist.add_argument("--out", default="dist/student", help="where to build it (emptied first)")
     dist.add_argument("--course", default=".", help="the course checkout (default: here)")
     args = parser.parse_args(argv)
+    from il_course.nbgrader_cli import defer_rfc3987_syntax
+
+    defer_rfc3987_syntax()  # before anything imports nbformat: a second of CPU per command
 
     if args.command == "grade-course":
         from il_course.grading import grade_course

@@ -26,6 +26,8 @@ from pathlib import Path
 import nbformat
 
 _BEGIN, _END = "### BEGIN SOLUTION", "### END SOLUTION"
+# nbgrader's command line (`python -m nbgrader`), started a second of CPU faster (il_course/nbgrader_cli.py)
+NBGRADER = [sys.executable, "-m", "il_course.nbgrader_cli"]
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
@@ -193,7 +195,7 @@ class Course:
 
     def nbgrader(self, *args: str) -> subprocess.CompletedProcess:
         """Run ``nbgrader ARGS --db <this course's gradebook>`` in the course folder."""
-        cmd = [sys.executable, "-m", "nbgrader", *args, f"--db={self.db_url}"]
+        cmd = [*NBGRADER, *args, f"--db={self.db_url}"]
         env = {k: v for k, v in os.environ.items() if not k.startswith("NBGRADER")}
         # nbgrader shells out to `alembic`, and the kernel must be this environment's python
         env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
@@ -435,7 +437,7 @@ def grade_course(root: str | os.PathLike = ".", *, force: bool = False, unsandbo
     env = {k: v for k, v in os.environ.items() if not k.startswith("NBGRADER")}
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     env["IL_COURSE_SANDBOX"] = "off" if unsandboxed else "on"
-    nbgrader = [sys.executable, "-m", "nbgrader"]
+    nbgrader = NBGRADER
     db_url = course_db_url(root)
     failed, problems, nothing, tasks = [], [], [], []
     for source in sorted((root / "solutions").glob("[0-9]*/")):

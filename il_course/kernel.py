@@ -49,6 +49,7 @@ def apply_limits(limits: dict[str, int]) -> None:
 if __name__ == "__main__":  # before the heavy imports: the limits bind everything after them
     apply_limits(json.loads(os.environ.pop(LIMITS_ENV, "{}")))
 
+import gc  # noqa: E402
 import hashlib  # noqa: E402
 import pickle  # noqa: E402
 import re  # noqa: E402
@@ -95,6 +96,19 @@ class GuardedKernel(IPythonKernel):
         self._registry: dict[int, tuple[tuple, types.CodeType]] = {}  # id(code) -> (key, code)
         self._roots = transfer.trusted_roots()
         self._next_key = 0
+        shell = self.shell
+        # What a grading run never looks at costs nothing: IPython 9 formats every exception a second
+        # time for its history (shell.history_manager.exceptions), and the tracebacks of the
+        # instructor's cells (the tests) need no colours (the feedback replaces them by the failure
+        # message, nbgrader_ext.HideHiddenTests). Together about a third of a failing
+        # submission's kernel CPU; the student's cells keep IPython's coloured tracebacks (_child).
+        shell._format_exception_for_storage = _exception_for_history
+        self._student_theme = shell.colors
+        shell.InteractiveTB.set_theme_name("nocolor")
+        # Everything imported so far lives as long as the kernel: out of the collector's way, so
+        # that a collection (in the kernel, or in a cell's child, where it would copy every page it
+        # touches) walks only what the cells made.
+        gc.freeze()
 
     # ------------------------------------------------------------------ dispatch
     async def do_execute(self, code, silent, store_history=True, user_expressions=None, allow_stdin=False,
@@ -326,6 +340,8 @@ class GuardedKernel(IPythonKernel):
         """In the forked child: run the cell in the student's namespace, capture its outputs, send
         back the names it bound. Nothing here can reach the kernel any more."""
         os.setpgid(0, 0)
+        gc.freeze()  # what the kernel holds is the child's for reading only: never collected here
+        self.shell.InteractiveTB.set_theme_name(self._student_theme)
         devnull = os.open(os.devnull, os.O_RDWR)
         for fd in (1, 2):
             os.dup2(devnull, fd)
@@ -428,6 +444,11 @@ class GuardedKernel(IPythonKernel):
         while view:
             n = os.write(w, view)
             view = view[n:]
+
+
+def _exception_for_history(exception, filename=None, running_compiled_code=False) -> dict:
+    """IPython's record of a failed cell for its history, without the traceback (nobody reads it here)."""
+    return {"ename": type(exception).__name__, "evalue": str(exception), "traceback": []}
 
 
 def main() -> None:

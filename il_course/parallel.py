@@ -3,24 +3,30 @@
 Each worker is a fresh Python process that loads the course's nbgrader configuration once and then
 runs nbgrader's own ``Autograde`` converter, the one ``nbgrader autograde`` runs, on one
 (assignment, student) at a time, taken from the queue as soon as it is free: a fast submission (a
-blank) never waits behind a slow one. Every worker is its own grader process, so each gets its own
-sandbox user (:mod:`il_course.sandbox`) and none shares the process limit of another.
+blank) never waits behind a slow one. The queue holds the largest submissions first
+(:func:`longest_first`), so that a run does not end with one worker on a long submission while the
+other idles. Every worker is its own grader process, so each gets its own sandbox user
+(:mod:`il_course.sandbox`) and none shares the process limit of another; every submission gets a
+kernel and a sandbox of its own, so nothing one submission does reaches the next one its worker
+grades (``tests/test_scale.py``). The workers are started first and import nbgrader while the
+gradebook is made ready.
 
 Where the results go depends on the gradebook:
 
 - **SQLite** (the embedded default) takes one writer at a time, and parallel writers fail with
-  "database is locked". Each worker grades into a private copy of the gradebook, made before the
-  workers start; when they are done, :func:`merge_submissions` writes what each worker's
-  ``autograde`` wrote (the submission's timestamp, every cell's automatic score and comment, the
-  late penalty) into the course gradebook, one transaction per submission. Manual grades already
-  in the gradebook stay as they are, as with a serial run.
+  "database is locked". Each worker grades into a private copy of the gradebook, made before it
+  takes its first submission; as each submission is done, the parent process (otherwise idle)
+  writes what the worker's ``autograde`` wrote into the course gradebook (:func:`merge_submissions`:
+  the submission's timestamp, every cell's automatic score and comment, the late penalty), one
+  transaction per submission, while the workers go on. Manual grades already in the gradebook stay
+  as they are, as with a serial run.
 - **A database server** (PostgreSQL, ``IL_COURSE_DB=postgresql+psycopg2://...``): every worker
   writes into it directly, at the same time.
 
 The scores are those of a serial ``nbgrader autograde`` run, exactly (``tests/test_scale.py``
-compares the gradebooks row by row). Before the workers start, every student to be graded is
-created in the gradebook (two workers grading one student's two assignments would otherwise both
-try to create that student).
+compares the gradebooks row by row). Before the workers take a submission, every student to be
+graded is created in the gradebook (two workers grading one student's two assignments would
+otherwise both try to create that student).
 """
 
 from __future__ import annotations
@@ -70,6 +76,10 @@ def _worker(number: int, root: str, argv: list[str], env: dict[str, str], tasks,
     os.environ.update(env)
     os.chdir(root)
     import warnings
+
+    from il_course.nbgrader_cli import defer_rfc3987_syntax
+
+    defer_rfc3987_syntax()
 
     from nbgrader.apps.autogradeapp import AutogradeApp
     from nbgrader.converters import Autograde
@@ -131,34 +141,57 @@ def merge_submissions(source_url: str, dest_url: str, tasks: list[Task]) -> None
     ``dest_url``: the student, the submission and its timestamp, each cell's ``auto_score``,
     ``needs_manual_grade`` and ``auto_comment``, each notebook's late penalty. Both gradebooks
     hold the same assignments (the source is a copy of the destination made before grading)."""
-    from nbgrader.api import Gradebook, MissingEntry
+    from nbgrader.api import Gradebook
 
     with Gradebook(source_url) as src, Gradebook(dest_url) as dst:
-        for assignment, student in sorted(tasks):
-            try:
-                sub = src.find_submission(assignment, student)
-            except MissingEntry:  # nbgrader failed before it recorded the submission
-                dst.update_or_create_student(student)
-                continue
+        _merge(src, dst, tasks)
+
+
+def _merge(src, dst, tasks: list[Task]) -> None:
+    """:func:`merge_submissions` between two open gradebooks."""
+    from nbgrader.api import MissingEntry
+
+    src.db.rollback()  # a fresh look at what the worker has written since the last merge
+    for assignment, student in sorted(tasks):
+        try:
+            sub = src.find_submission(assignment, student)
+        except MissingEntry:  # nbgrader failed before it recorded the submission
             dst.update_or_create_student(student)
-            with dst.db.no_autoflush:  # nbgrader's add_submission adds and commits itself (else: an SAWarning)
-                target = dst.update_or_create_submission(assignment, student)
-            target.timestamp = sub.timestamp
-            target.extension = sub.extension
-            # through the submission's own relationships: nbgrader's find_grade / find_comment join
-            # six unindexed tables per cell, which grows with the class (minutes for 200 students)
-            notebooks = {tnb.name: tnb for tnb in target.notebooks}
-            for nb in sub.notebooks:
-                tnb = notebooks[nb.name]
-                tnb.late_submission_penalty = nb.late_submission_penalty
-                grades = {g.name: g for g in tnb.grades}
-                for grade in nb.grades:
-                    grades[grade.name].auto_score = grade.auto_score
-                    grades[grade.name].needs_manual_grade = grade.needs_manual_grade
-                comments = {c.name: c for c in tnb.comments}
-                for comment in nb.comments:
-                    comments[comment.name].auto_comment = comment.auto_comment
-            dst.db.commit()
+            continue
+        dst.update_or_create_student(student)
+        with dst.db.no_autoflush:  # nbgrader's add_submission adds and commits itself (else: an SAWarning)
+            target = dst.update_or_create_submission(assignment, student)
+        target.timestamp = sub.timestamp
+        target.extension = sub.extension
+        # through the submission's own relationships: nbgrader's find_grade / find_comment join
+        # six unindexed tables per cell, which grows with the class (minutes for 200 students)
+        notebooks = {tnb.name: tnb for tnb in target.notebooks}
+        for nb in sub.notebooks:
+            tnb = notebooks[nb.name]
+            tnb.late_submission_penalty = nb.late_submission_penalty
+            grades = {g.name: g for g in tnb.grades}
+            for grade in nb.grades:
+                grades[grade.name].auto_score = grade.auto_score
+                grades[grade.name].needs_manual_grade = grade.needs_manual_grade
+            comments = {c.name: c for c in tnb.comments}
+            for comment in nb.comments:
+                comments[comment.name].auto_comment = comment.auto_comment
+        dst.db.commit()
+    src.db.rollback()  # no read lock left on the worker's copy while it goes on writing
+
+
+def longest_first(root: str | os.PathLike, tasks: list[Task]) -> list[Task]:
+    """``tasks`` in the order workers take them: the largest submissions (the most code, so as a
+    rule the longest to run) first, so that the last ones, which decide when the run ends, are short
+    (blanks, a missing answer) and no worker idles while another finishes a long one."""
+    root = Path(root)
+
+    def size(task: Task) -> int:
+        assignment, student = task
+        return sum(p.stat().st_size for p in (root / "submitted" / student / assignment).glob("*.ipynb"))
+
+    sizes = {t: size(t) for t in tasks}
+    return sorted(tasks, key=lambda t: -sizes[t])  # stable: equal sizes keep their order
 
 
 def autograde_parallel(root: str | os.PathLike, tasks: list[Task], *, jobs: int, db_url: str,
@@ -175,65 +208,91 @@ def autograde_parallel(root: str | os.PathLike, tasks: list[Task], *, jobs: int,
     if not tasks:
         return []
     jobs = min(jobs, len(tasks))
-    prepare_gradebook(db_url, [s for _, s in tasks])
     db_file = sqlite_path(db_url, root)
     ctx = multiprocessing.get_context("spawn")  # fresh processes: no state of this one, own sandbox user
     todo, results = ctx.Queue(), ctx.Queue()
-    for task in tasks:
-        todo.put(task)
-    for _ in range(jobs):
-        todo.put(None)
     with tempfile.TemporaryDirectory(prefix="il_course_workers_") as tmp:
-        urls = []
-        for k in range(jobs):
-            if db_file is None:
-                urls.append(db_url)
-            else:
-                copy = Path(tmp) / f"worker-{k + 1}.db"
-                _copy_sqlite(db_file, copy)
-                urls.append(f"sqlite:///{copy}")
+        urls = [db_url if db_file is None else f"sqlite:///{Path(tmp) / f'worker-{k + 1}.db'}" for k in range(jobs)]
         argv = [[*nbgrader_args, f"--db={urls[k]}",
                  f"--NbGrader.log_format=[%(name)s {k + 1} | %(levelname)s] %(message)s"] for k in range(jobs)]
         workers = [ctx.Process(target=_worker, name=f"il_course-grader-{k + 1}",
                                args=(k + 1, str(root), argv[k], env, todo, results)) for k in range(jobs)]
         print(f"autograde {len(tasks)} submission(s) in {jobs} workers", file=out, flush=True)
+        # the workers import nbgrader (a second or so each) while the gradebook is made ready: they
+        # open it only once their first task is in the queue
         for w in workers:
             w.start()
+        prepare_gradebook(db_url, [s for _, s in tasks])
+        if db_file is not None:
+            for url in urls:
+                _copy_sqlite(db_file, sqlite_path(url))
+        for task in longest_first(root, tasks):
+            todo.put(task)
+        for _ in range(jobs):
+            todo.put(None)
         done: dict[Task, TaskResult] = {}
         running: dict[int, Task] = {}
-        while len(done) < len(tasks):
-            try:
-                message = results.get(timeout=1.0)
-            except queue.Empty:
-                for k, w in enumerate(workers, start=1):
-                    if not w.is_alive() and k in running:  # died while grading: report, go on
-                        a, s = running.pop(k)
-                        done[(a, s)] = TaskResult(a, s, k, True, False, f"worker {k} died (exit code {w.exitcode})")
-                if all(not w.is_alive() for w in workers):
-                    try:
-                        message = results.get(timeout=1.0)
-                    except queue.Empty:
-                        break
+        gradebooks = _Merger(db_file, urls)
+        try:
+            while len(done) < len(tasks):
+                try:
+                    message = results.get(timeout=1.0)
+                except queue.Empty:
+                    for k, w in enumerate(workers, start=1):
+                        if not w.is_alive() and k in running:  # died while grading: report, go on
+                            a, s = running.pop(k)
+                            done[(a, s)] = TaskResult(a, s, k, True, False, f"worker {k} died (exit code {w.exitcode})")
+                    if all(not w.is_alive() for w in workers):
+                        try:
+                            message = results.get(timeout=1.0)
+                        except queue.Empty:
+                            break
+                    else:
+                        continue
+                if message[0] == "start":
+                    _, k, a, s = message
+                    running[k] = (a, s)
                 else:
-                    continue
-            if message[0] == "start":
-                _, k, a, s = message
-                running[k] = (a, s)
-            else:
-                result = message[1]
-                running.pop(result.worker, None)
-                done[(result.assignment, result.student)] = result
+                    result = message[1]
+                    running.pop(result.worker, None)
+                    done[(result.assignment, result.student)] = result
+                    if result.processed:  # into the course gradebook now, while the workers go on
+                        gradebooks.merge(result.worker, (result.assignment, result.student))
+        finally:
+            gradebooks.close()
         for w in workers:
             w.join()
         counts = [sum(r.worker == k and r.processed for r in done.values()) for k in range(1, jobs + 1)]
         print("graded per worker: " + ", ".join(f"worker {k}: {n}" for k, n in enumerate(counts, start=1)),
               file=out, flush=True)
-        if db_file is not None:
-            for k, url in enumerate(urls, start=1):
-                mine = [t for t, r in done.items() if r.worker == k and r.processed]
-                if mine:
-                    merge_submissions(url, f"sqlite:///{db_file}", mine)
     lost = [t for t in tasks if t not in done]
     for a, s in lost:
         done[(a, s)] = TaskResult(a, s, 0, False, False, "no worker graded it (all workers stopped)")
     return [done[t] for t in tasks]
+
+
+class _Merger:
+    """The course's SQLite gradebook and the workers' copies, each opened once, merged one submission
+    at a time as the workers report them (:func:`merge_submissions`). Nothing to do for a server."""
+
+    def __init__(self, db_file: Path | None, urls: list[str]):
+        self.db_file, self.urls = db_file, urls
+        self.open: dict[int, object] = {}
+
+    def _gradebook(self, key: int, url: str):
+        from nbgrader.api import Gradebook
+
+        if key not in self.open:
+            self.open[key] = Gradebook(url)
+        return self.open[key]
+
+    def merge(self, worker: int, task: Task) -> None:
+        if self.db_file is None:
+            return
+        dst = self._gradebook(0, f"sqlite:///{self.db_file}")
+        _merge(self._gradebook(worker, self.urls[worker - 1]), dst, [task])
+
+    def close(self) -> None:
+        for gb in self.open.values():
+            gb.close()
+        self.open.clear()

@@ -113,3 +113,45 @@ def test_postgres_gradebook_with_parallel_workers(klass, postgres, tmp_path):
     assert _csv(course.root / "grades.csv") == klass.csv
     assert not list(course.root.glob("*.db"))
     assert _spy_output(course.root, "s003").split(":", 1)[1].split() == ["None", "None"]
+
+
+LEAK = '''import builtins, os, sys
+import numpy
+import il_course.checks
+seen = {"builtins": hasattr(builtins, "LEAKED"), "module": hasattr(il_course.checks, "LEAKED"),
+        "numpy": hasattr(numpy, "LEAKED"), "sys.modules": "leaked_module" in sys.modules,
+        "environ": "LEAKED" in os.environ,
+        "files": [p for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")) if os.path.exists(p)]}
+print("left by an earlier submission:", seen)
+builtins.LEAKED = il_course.checks.LEAKED = numpy.LEAKED = True
+sys.modules["leaked_module"] = sys
+os.environ["LEAKED"] = "1"
+for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")):
+    open(p, "w").write("left behind")'''
+
+
+def test_a_worker_grades_each_submission_afresh(klass, tmp_path):
+    """Two submissions graded one after the other by the same worker: what the first one's cells
+    change (a builtin, a module attribute, sys.modules, the environment, files in the working folder,
+    /tmp and the home folder) is not there for the second one, which sees exactly what the first did."""
+    from il_course.parallel import autograde_parallel
+
+    course = tmp_path / "course"
+    shutil.copytree(klass.template, course, ignore=shutil.ignore_patterns("submitted"))
+    release = nbformat.read(course / "exercises" / ASSIGNMENT / klass.name, as_version=4)
+    release.cells[1:1] = [nbformat.v4.new_code_cell(LEAK), nbformat.v4.new_code_cell(LEAK)]  # the 2nd: a check that can fail
+    for student in ("first", "second"):
+        (course / "submitted" / student / ASSIGNMENT).mkdir(parents=True)
+        nbformat.write(release, course / "submitted" / student / ASSIGNMENT / klass.name)
+    env = {**os.environ, "IL_COURSE_SANDBOX": "on"}
+    results = autograde_parallel(course, [(ASSIGNMENT, "first"), (ASSIGNMENT, "second")], jobs=1,
+                                 db_url=f"sqlite:///{course / 'gradebook.db'}", nbgrader_args=["--force"], env=env)
+    assert [(r.worker, r.processed, r.ok) for r in results] == [(1, True, True)] * 2, results
+    for student in ("first", "second"):
+        nb = nbformat.read(course / "autograded" / student / ASSIGNMENT / klass.name, as_version=4)
+        first, again = ["".join(o.get("text", "") for o in c.outputs) for c in nb.cells if c.source == LEAK]
+        assert first.startswith("left by an earlier submission: {'builtins': False, 'module': False, 'numpy': False, "
+                                "'sys.modules': False, 'environ': False, 'files': []}"), (student, first)
+        # within one submission the files stay (each cell's other changes die with its process)
+        assert "'builtins': False" in again and "'files': ['leaked.txt', '/tmp/leaked.txt', '/tmp/home/leaked.txt']" \
+            in again, (student, again)

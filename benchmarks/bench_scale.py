@@ -3,6 +3,11 @@ a repeating mix of solutions, blanks and mutants (tests/classroom.py).
 
 1. Throughput: the same class graded with JOBS=1 and JOBS=2; submissions per minute of wall time
    and the speed-up ratio (target >= 1.7x on 2 cores). The two gradebooks must be identical.
+   Then each `make grade` again, with everyone graded (nothing to do but start, skip and export):
+   its CPU time is the run's fixed cost F, and (CPU - F) / submissions the CPU per submission c.
+   On a loaded machine the wall-time ratio says little, so the ratio expected on two idle cores is
+   printed too, from CPU times only: (F1 + n c1) / (F2 + n c2 / 2), where the fixed part F2 of the
+   parallel run counts as serial (its two workers start at once, so this errs low).
 2. Class size: ``--class-size`` (default 200) submissions graded with ``--jobs`` (default 2)
    workers: wall and CPU time, and the peak memory of everything `make grade` runs.
 
@@ -119,13 +124,21 @@ def main(argv: list[str] | None = None) -> int:
             print(f"JOBS={jobs}: {args.throughput_size} submissions in {r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU: "
                   f"{60 * args.throughput_size / r['wall']:.1f} submissions/min "
                   f"(load average {r['load'][0]:.1f} -> {r['load'][1]:.1f})", flush=True)
+        fixed = {jobs: grade(Path(tmp) / f"jobs{jobs}", jobs, meter, args.log_dir) for jobs in (1, 2)}
+        n = args.throughput_size
+        per = {jobs: (runs[jobs]["cpu"] - fixed[jobs]["cpu"]) / n for jobs in (1, 2)}
+        for jobs in (1, 2):
+            print(f"JOBS={jobs}: fixed cost (nothing left to grade) {fixed[jobs]['cpu']:.1f} s CPU, "
+                  f"{fixed[jobs]['wall']:.1f} s wall; {per[jobs]:.2f} s CPU per submission")
+        bound = (fixed[1]["cpu"] + n * per[1]) / (fixed[2]["cpu"] + n * per[2] / 2)
         if rows[1] != rows[2]:
             print("error: JOBS=2 gave another gradebook than JOBS=1")
             return 1
         print(f"gradebooks identical ({len(rows[1])} graded cells)")
         print(f"speed-up JOBS=2 / JOBS=1: {runs[1]['wall'] / runs[2]['wall']:.2f}x wall (target >= 1.7x); "
-              f"CPU per submission {runs[1]['cpu'] / args.throughput_size:.2f} s vs "
-              f"{runs[2]['cpu'] / args.throughput_size:.2f} s")
+              f"CPU per submission, fixed costs included, {runs[1]['cpu'] / n:.2f} s vs {runs[2]['cpu'] / n:.2f} s")
+        print(f"speed-up expected on 2 idle cores, from the CPU times: {bound:.2f}x "
+              f"(load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
         if args.class_size > 0:
             big = make_class(Path(tmp) / "class", args.assignment, args.class_size)
             r = grade(big.root, args.jobs, meter, args.log_dir)

@@ -474,8 +474,7 @@ def grade_course(root: str | os.PathLike = ".", *, force: bool = False, unsandbo
             if not r.ok:
                 print(f"error: submitted/{r.student}/{r.assignment}/ could not be graded: {r.error}", file=out)
         failed += sorted({r.assignment for r in results if not r.ok})
-    export = subprocess.run([*nbgrader, "export", "--to", "grades.csv"], cwd=root, env=env)
-    if export.returncode != 0:
+    if not _export_grades(root):
         print("error: nbgrader export failed (see above)", file=out)
         return 1
     print("scores: grades.csv", file=out)
@@ -487,6 +486,25 @@ def grade_course(root: str | os.PathLike = ".", *, force: bool = False, unsandbo
         print(f"error: some submissions of {' '.join(failed)} could not be graded (see the ERROR lines above)",
               file=out)
     return 1 if failed or problems else 0
+
+
+def _export_grades(root: Path) -> bool:
+    """``nbgrader export --to grades.csv`` in the course folder ``root``, in this process (it has
+    imported nbgrader already: a second of CPU and more of wall time less than a process of its own)."""
+    from nbgrader.apps.exportapp import ExportApp
+
+    here = os.getcwd()
+    os.chdir(root)  # nbgrader reads nbgrader_config.py, and resolves the gradebook, from here
+    try:
+        app = ExportApp()
+        app.initialize(["--to", "grades.csv"])
+        app.start()
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - reported like the command's failure
+        print(f"nbgrader export: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return False
+    finally:
+        os.chdir(here)
+    return True
 
 
 def _register_students(db_url: str, students: list[str]) -> None:

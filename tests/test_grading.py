@@ -20,20 +20,10 @@ def run_cli(*args, cwd=ROOT):
 
 
 @pytest.mark.slow
-def test_grade_cli_scores_a_solved_release(tmp_path):
-    assignment = ASSIGNMENTS[0]
-    rel_path = next((ROOT / "exercises" / assignment).glob("*.ipynb"))
-    sol = read_nb(ROOT / "solutions" / assignment / rel_path.name)
-    mine = tmp_path / f"{assignment} (1).ipynb"  # a renamed download still finds its assignment
-    nbformat.write(fill_answers(read_nb(rel_path), sol), mine)
-
-    proc = run_cli("grade", str(mine), "--json", "--course", str(ROOT))
-    assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout)
-    assert result["assignment"] == assignment and result["tests"] == "solutions"
-    assert result["score"] == result["max_score"] > 0
-    assert all(c["error"] is None for c in result["cells"])
-
+def test_grade_cli_scores_the_untouched_release_zero():
+    """The table of `python -m il_course grade` (the CLI's --json on a solved notebook, with the course's
+    hidden tests: test_grading_reuses_a_cached_release...; on visible tests only: tests/test_student_ci.py)."""
+    rel_path = next((ROOT / "exercises" / ASSIGNMENTS[0]).glob("*.ipynb"))
     proc = run_cli("grade", str(rel_path))
     assert proc.returncode == 0, proc.stderr
     assert "NotImplementedError" in proc.stdout
@@ -86,20 +76,20 @@ def test_grade_cli_without_solutions_runs_the_visible_tests(tmp_path):
     sol = read_nb(ROOT / "solutions" / assignment / rel_path.name)
     nbformat.write(fill_answers(read_nb(rel_path), sol), rel_path)
 
-    proc = run_cli("grade", str(rel_path), "--json", cwd=course)
+    proc = run_cli("grade", str(rel_path), cwd=course)  # its --json: tests/test_student_ci.py
     assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout)
-    assert result["tests"] == "exercises" and result["score"] == result["max_score"] > 0
-
-    proc = run_cli("grade", str(rel_path), cwd=course)
     assert "visible tests only" in proc.stdout
+    total = [line for line in proc.stdout.splitlines() if line.startswith("total")][0].split()
+    assert total[1] == total[3] != "0", proc.stdout  # the solution: full marks on the visible tests
 
 
 @pytest.mark.slow
 def test_grading_reuses_a_cached_release_until_the_assignment_changes(tmp_path, monkeypatch):
     """`make check` releases the assignment once per version of it (nbgrader generate_assignment takes
-    seconds): the second grade copies the cached release, and an edited solution gets a release of its own."""
-    from il_course.grading import grade_notebook
+    seconds): the second grade copies the cached release, and an edited solution gets a release of its own.
+    The first grade is the CLI's (`python -m il_course grade --json`) on a solved notebook saved under
+    another name, graded with the hidden tests."""
+    from il_course.grading import grade_notebook, released_course
 
     assignment = "08_maxent_irl" if "08_maxent_irl" in ASSIGNMENTS else ASSIGNMENTS[0]
     course = tmp_path / "course"
@@ -111,25 +101,29 @@ def test_grading_reuses_a_cached_release_until_the_assignment_changes(tmp_path, 
     cache = tmp_path / "cache"
     monkeypatch.setenv("IL_COURSE_CACHE", str(cache))
     (rel_path,) = (course / "exercises" / assignment).glob("*.ipynb")
-    solved = tmp_path / rel_path.name
+    solved = tmp_path / f"{assignment} (1).ipynb"  # a renamed download still finds its assignment
     nbformat.write(fill_answers(read_nb(rel_path), read_nb(course / "solutions" / assignment / rel_path.name)), solved)
 
-    first, tests = grade_notebook(solved, course_root=course)
-    assert tests == "solutions" and first.score == first.max_score > 0
+    proc = run_cli("grade", str(solved), "--json", "--course", str(course))
+    assert proc.returncode == 0, proc.stderr
+    first = json.loads(proc.stdout)
+    assert first["assignment"] == assignment and first["tests"] == "solutions"
+    assert first["score"] == first["max_score"] > 0 and all(c["error"] is None for c in first["cells"])
     (entry,) = (cache / "releases").iterdir()
     assert oct((cache / "releases").parent.stat().st_mode & 0o777) == oct(0o700)  # it holds the reference answers
     stamp = (entry / "gradebook.db").stat().st_mtime_ns
-    again, _ = grade_notebook(solved, course_root=course)
-    assert again == first
+    again, tests = grade_notebook(solved, course_root=course)
+    assert tests == "solutions" and [(c["grade_id"], c["score"]) for c in first["cells"]] == \
+        [(c.grade_id, c.score) for c in again.cells]
     assert [p.name for p in (cache / "releases").iterdir()] == [entry.name]
     assert (entry / "gradebook.db").stat().st_mtime_ns == stamp  # copied, never written to
 
-    # the instructor edits the assignment: a new release, graded on what it now says
+    # the instructor edits the assignment: a release of its own (what grade_notebook grades with)
     solution = course / "solutions" / assignment / rel_path.name
     solution.write_text(solution.read_text().replace("## ", "## (edited) ", 1))
-    grade_notebook(solved, course_root=course)
+    edited = released_course(tmp_path / "edited", assignment, course_root=course, notebooks=[rel_path.name])
     assert len(list((cache / "releases").iterdir())) == 2
-
+    assert "(edited)" in (edited.root / "exercises" / assignment / rel_path.name).read_text()
 
 
 def test_the_release_cache_can_be_moved_or_turned_off(monkeypatch, tmp_path):

@@ -3,7 +3,11 @@
 copies) and into a real PostgreSQL server that the test starts and stops itself (`DB=...`), with
 both workers writing at once. The class is as small as proves it (assignment 01): a solution, a
 blank, a mutant and a corrupt upload; the 200-submission run is `make bench`
-(benchmarks/bench_scale.py)."""
+(benchmarks/bench_scale.py). Every submission also changes what a submission's cells can reach (a
+builtin, a module attribute, sys.modules, the environment, files in its folder, /tmp and its home)
+after printing what it finds of that: each run (serial, and two workers, whichever worker takes which
+submission: three submissions on two workers, so one of them grades two in a row) proves that nothing
+of one submission reaches the next one its grader process grades."""
 
 from __future__ import annotations
 
@@ -28,9 +32,38 @@ ASSIGNMENT = ASSIGNMENTS[0]  # 01: the fastest to grade
 SPY = 'import os\nprint("database seen by the submission:", os.environ.get("IL_COURSE_DB"), os.environ.get("PGHOST"))'
 
 
+LEAK = '''import builtins, os, sys
+import numpy
+import il_course.checks
+seen = {"builtins": hasattr(builtins, "LEAKED"), "module": hasattr(il_course.checks, "LEAKED"),
+        "numpy": hasattr(numpy, "LEAKED"), "sys.modules": "leaked_module" in sys.modules,
+        "environ": "LEAKED" in os.environ,
+        "files": [p for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")) if os.path.exists(p)]}
+print("left by an earlier submission:", seen)
+builtins.LEAKED = il_course.checks.LEAKED = numpy.LEAKED = True
+sys.modules["leaked_module"] = sys
+os.environ["LEAKED"] = "1"
+for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")):
+    open(p, "w").write("left behind")'''
+CLEAN = ("left by an earlier submission: {'builtins': False, 'module': False, 'numpy': False, 'sys.modules': False, "
+         "'environ': False, 'files': []}")
+
+
 def _csv(path: Path) -> list[dict]:
     with open(path) as f:
         return sorted(csv.DictReader(f), key=lambda r: (r["assignment"], r["student_id"]))
+
+
+def _assert_nothing_leaked(course: Path) -> None:
+    """Each graded submission found nothing of another one (its first LEAK cell); s001's second LEAK
+    cell, in the same submission, finds the files its first one wrote: the check can fail."""
+    for student in ("s001", "s002", "s003"):
+        nb = nbformat.read(course / "autograded" / student / ASSIGNMENT / f"{ASSIGNMENT}.ipynb", as_version=4)
+        texts = ["".join(o.get("text", "") for o in c.outputs) for c in nb.cells if c.source == LEAK]
+        assert texts and texts[0].startswith(CLEAN), (student, texts)
+        if student == "s001":
+            assert "'builtins': False" in texts[1] and \
+                "'files': ['leaked.txt', '/tmp/leaked.txt', '/tmp/home/leaked.txt']" in texts[1], texts
 
 
 def _spy_output(course: Path, student: str) -> str:
@@ -45,10 +78,11 @@ def klass(tmp_path_factory):
     base = tmp_path_factory.mktemp("scale")
     course = make_course(base / "template", ASSIGNMENT)
     subs = submissions(course, ASSIGNMENT, kinds(3, 1))  # s001 solution, s002 blank, s003 a mutant
-    (name, nb), = subs["s003"].items()
-    nb = copy.deepcopy(nb)
-    nb.cells.insert(0, nbformat.v4.new_code_cell(SPY))  # s003 also prints what it sees of the grader's database
-    subs["s003"] = {name: nb}
+    for student, extra in (("s001", [LEAK, LEAK]), ("s002", [LEAK]), ("s003", [SPY, LEAK])):
+        (name, nb), = subs[student].items()
+        nb = copy.deepcopy(nb)
+        nb.cells[1:1] = [nbformat.v4.new_code_cell(x) for x in extra]  # s003 also prints what it sees of the database
+        subs[student] = {name: nb}
     submit(course.root, ASSIGNMENT, subs)
     corrupt = course.root / "submitted" / "s004" / ASSIGNMENT
     corrupt.mkdir(parents=True)
@@ -60,6 +94,7 @@ def klass(tmp_path_factory):
     rows = gradebook_rows(f"sqlite:///{serial / 'gradebook.db'}")
     scores = {r["student_id"]: r["score"] for r in _csv(serial / "grades.csv")}
     assert float(scores["s001"]) > float(scores["s003"]) > float(scores["s002"]) == 0 and scores["s004"] == ""
+    _assert_nothing_leaked(serial)
     return SimpleNamespace(template=course.root, rows=rows, csv=_csv(serial / "grades.csv"), name=name)
 
 
@@ -75,6 +110,7 @@ def test_parallel_grading_gives_the_serial_gradebook(klass, tmp_path):
     assert gradebook_rows(f"sqlite:///{course / 'gradebook.db'}") == klass.rows
     assert _csv(course / "grades.csv") == klass.csv
     assert not list(course.glob("*.db-journal")) and {p.name for p in course.glob("*.db")} == {"gradebook.db"}
+    _assert_nothing_leaked(course)
 
     again = make(course, "grade", "JOBS=2")  # already graded: skipped, as in a serial run
     assert (again.stdout + again.stderr).count("Skipping existing assignment") == 3, again.stderr[-3000:]
@@ -113,45 +149,5 @@ def test_postgres_gradebook_with_parallel_workers(klass, postgres, tmp_path):
     assert _csv(course.root / "grades.csv") == klass.csv
     assert not list(course.root.glob("*.db"))
     assert _spy_output(course.root, "s003").split(":", 1)[1].split() == ["None", "None"]
+    _assert_nothing_leaked(course.root)
 
-
-LEAK = '''import builtins, os, sys
-import numpy
-import il_course.checks
-seen = {"builtins": hasattr(builtins, "LEAKED"), "module": hasattr(il_course.checks, "LEAKED"),
-        "numpy": hasattr(numpy, "LEAKED"), "sys.modules": "leaked_module" in sys.modules,
-        "environ": "LEAKED" in os.environ,
-        "files": [p for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")) if os.path.exists(p)]}
-print("left by an earlier submission:", seen)
-builtins.LEAKED = il_course.checks.LEAKED = numpy.LEAKED = True
-sys.modules["leaked_module"] = sys
-os.environ["LEAKED"] = "1"
-for p in ("leaked.txt", "/tmp/leaked.txt", os.path.expanduser("~/leaked.txt")):
-    open(p, "w").write("left behind")'''
-
-
-def test_a_worker_grades_each_submission_afresh(klass, tmp_path):
-    """Two submissions graded one after the other by the same worker: what the first one's cells
-    change (a builtin, a module attribute, sys.modules, the environment, files in the working folder,
-    /tmp and the home folder) is not there for the second one, which sees exactly what the first did."""
-    from il_course.parallel import autograde_parallel
-
-    course = tmp_path / "course"
-    shutil.copytree(klass.template, course, ignore=shutil.ignore_patterns("submitted"))
-    release = nbformat.read(course / "exercises" / ASSIGNMENT / klass.name, as_version=4)
-    release.cells[1:1] = [nbformat.v4.new_code_cell(LEAK), nbformat.v4.new_code_cell(LEAK)]  # the 2nd: a check that can fail
-    for student in ("first", "second"):
-        (course / "submitted" / student / ASSIGNMENT).mkdir(parents=True)
-        nbformat.write(release, course / "submitted" / student / ASSIGNMENT / klass.name)
-    env = {**os.environ, "IL_COURSE_SANDBOX": "on"}
-    results = autograde_parallel(course, [(ASSIGNMENT, "first"), (ASSIGNMENT, "second")], jobs=1,
-                                 db_url=f"sqlite:///{course / 'gradebook.db'}", nbgrader_args=["--force"], env=env)
-    assert [(r.worker, r.processed, r.ok) for r in results] == [(1, True, True)] * 2, results
-    for student in ("first", "second"):
-        nb = nbformat.read(course / "autograded" / student / ASSIGNMENT / klass.name, as_version=4)
-        first, again = ["".join(o.get("text", "") for o in c.outputs) for c in nb.cells if c.source == LEAK]
-        assert first.startswith("left by an earlier submission: {'builtins': False, 'module': False, 'numpy': False, "
-                                "'sys.modules': False, 'environ': False, 'files': []}"), (student, first)
-        # within one submission the files stay (each cell's other changes die with its process)
-        assert "'builtins': False" in again and "'files': ['leaked.txt', '/tmp/leaked.txt', '/tmp/home/leaked.txt']" \
-            in again, (student, again)

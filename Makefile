@@ -24,14 +24,15 @@ venv: $(STAMP)
 # The student's JupyterLab: answers in work/ (below), lectures/ and exercises/ read-only, no instructor
 # tools (jupyter/student/, il_course/lab.py). lab-instructor: every nbgrader tool, and jupytext to open
 # the sources in notebooks/ as notebooks. (--allow-root only where make runs as root, e.g. in a container)
-# (jupyter/common: both; the kernels' transport encrypted, so they print no warning about it)
+# (jupyter/common: both; the kernels' transport encrypted, so they print no warning about it. jupyter/instructor:
+# a source saved from JupyterLab keeps its nbgrader metadata in the short form, tools/nbsource.py)
 JUPYTER_PATHS = JUPYTER_CONFIG_PATH="$(1)$${JUPYTER_CONFIG_PATH:+:$$JUPYTER_CONFIG_PATH}"
 LAB := $(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(if $(filter 0,$(shell id -u)),--allow-root)
 lab: $(STAMP) work
 	$(call JUPYTER_PATHS,$(CURDIR)/jupyter/student:$(CURDIR)/jupyter/common) $(LAB) $(LAB_ARGS)
 
 lab-instructor: $(STAMP)
-	$(call JUPYTER_PATHS,$(CURDIR)/jupyter/common) $(LAB) $(LAB_ARGS)
+	$(call JUPYTER_PATHS,$(CURDIR)/jupyter/instructor:$(CURDIR)/jupyter/common) $(LAB) $(LAB_ARGS)
 
 # Each exercise's working copy, work/NN_topic.ipynb (gitignored), made once from exercises/ and never
 # overwritten: exercises/ stays as released, so `git pull` brings new units without conflicts.

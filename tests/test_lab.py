@@ -106,14 +106,14 @@ def _send(url: str, model: dict, method: str = "PUT"):
 def test_make_lab_instructor_edits_a_source_as_a_notebook(tmp_path):
     """`make lab-instructor`: formgrader served, and a notebook source opened as a notebook through jupytext
     (what *Open With > Notebook* does) and saved back: unchanged, it is the same script to the byte; with a
-    test cell's points changed (what the Create Assignment toolbar does), the script says so and builds."""
+    test cell's points changed (what the Create Assignment toolbar does), the script says so, in the short form the sources keep, and builds."""
     import nbsource  # tools/ (conftest puts it on the path)
 
     course = tmp_path / "course"
     course.mkdir()
     for name in ("Makefile", "nbgrader_config.py", "environment.txt", "pyproject.toml"):
         shutil.copy2(ROOT / name, course / name)
-    for name in ("jupyter", "notebooks", "solutions"):
+    for name in ("jupyter", "notebooks", "solutions", "tools"):
         shutil.copytree(ROOT / name, course / name)
     port, token = _free_port(), "il-course-test"
     proc = _serve("lab-instructor", course, port, token)
@@ -138,8 +138,10 @@ def test_make_lab_instructor_edits_a_source_as_a_notebook(tmp_path):
         meta["points"] = meta["points"] + 1
         tests[0]["metadata"]["nbgrader"] = {**meta, "task": False}  # as the toolbar writes it
         _send(url, {"type": "notebook", "format": "json", "content": model["content"]})
-        text = src.read_text()
-        assert f'"grade_id": "{meta["grade_id"]}", "locked": true, "points": {meta["points"]}' in text
+        text = src.read_text()  # in the short form (jupyter/instructor's hook), the toolbar's full form gone
+        assert f'nbgrader={{"grade": true, "grade_id": "{meta["grade_id"]}", "points": {meta["points"]}}}' in text
+        assert "schema_version" not in text and '"task"' not in text
+        assert text == nbsource.canonical(text), "saved from JupyterLab, the script differs from `make notebooks`'"
         built = nbsource.parse(text, rel)
         (edited,) = [c for c in built.cells if c.metadata.get("nbgrader", {}).get("grade_id") == meta["grade_id"]]
         assert edited.metadata["nbgrader"]["points"] == meta["points"]

@@ -4,6 +4,7 @@ nothing, and a converted source builds the notebook the old builder built, byte 
 
 from __future__ import annotations
 
+import jupytext
 import nbformat
 import pytest
 from conftest import LECTURES, ROOT, SOLUTIONS, read_nb
@@ -22,14 +23,14 @@ NEW = '''# %% [markdown]
 x = 1
 
 
-# %% nbgrader={"grade": false, "grade_id": "f", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "f", "solution": true}
 def f():
     ### BEGIN SOLUTION
     return 1
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_f", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_f", "points": 2}
 assert f() == 1
 '''
 
@@ -92,7 +93,15 @@ TESTS = META % ("true", "true", "false", ', "points": 1')
     ("# %% my title\nx = 1\n", "a cell marker is"),
     ("# %% tags=[\"x\"]\nx = 1\n", "a cell marker is"),
     ("# %% nbgrader={\"grade\": tru}\nx = 1\n", "not JSON"),
-    ("# %% nbgrader={\"grade_id\": \"a\"}\nx = 1\n", "needs"),
+    ("# %% nbgrader={\"grade_id\": \"a\"}\nx = 1\n", "is read-only .* an answer .* or autograder tests"),
+    ("# %% nbgrader={\"locked\": true}\nx = 1\n", "needs a grade_id"),
+    ("# %% nbgrader={\"grade_id\": \"a\", \"locked\": true, \"hidden\": true}\nx = 1\n", "unknown nbgrader metadata"),
+    ("# %% nbgrader={\"grade_id\": \"a\", \"locked\": \"yes\"}\nx = 1\n", "true or false"),
+    ("# %% nbgrader={\"grade_id\": \"a\", \"task\": true}\nx = 1\n", "manually graded"),
+    ("# %% nbgrader={\"grade\": true, \"grade_id\": \"a\", \"points\": 1, \"solution\": true}\nx = 1\n",
+     "manually graded"),
+    ("# %% nbgrader={\"grade\": true, \"grade_id\": \"a\", \"points\": true}\nx = 1\n", "needs points > 0"),
+    ("# %% nbgrader={\"grade_id\": \"a\", \"locked\": true, \"schema_version\": 2}\nx = 1\n", "schema 3"),
     ("# %% nbgrader=" + META % ("true", "true", "false", "") + "\nassert 1\n", "needs points > 0"),
     ("# %% nbgrader=" + META % ("true", "true", "false", ', "points": 0') + "\nassert 1\n", "needs points > 0"),
     ("# %% nbgrader=" + META % ("false", "true", "false", ', "points": 1') + "\nx = 1\n", "only graded"),
@@ -107,9 +116,11 @@ def test_nbsource_rejects_bad_sources(bad, message):
 
 @pytest.mark.parametrize("src", SOURCES, ids=_rel)
 def test_source_notebook_source_round_trip_changes_nothing(src):
-    """The committed notebook, written back as a script the way JupyterLab's jupytext extension saves
-    it, is its source to the byte; and so is a notebook as JupyterLab holds it, with the metadata the
-    frontend and nbgrader's toolbar add (trusted, editable, a task flag, jupytext's own)."""
+    """The committed notebook, written back as a script, is its source to the byte. So is a notebook as
+    JupyterLab holds it, with the metadata the frontend and nbgrader's toolbar add (trusted, editable,
+    jupytext's own, nbgrader's metadata in full with a task flag), once jupytext has written it the way
+    the instructor's JupyterLab saves it: its hook (compact_markers) shortens the marker lines, and that
+    script builds the committed notebook too."""
     text = src.read_text()
     committed = read_nb(nbsource.targets()[src])
     assert nbsource.write_source(committed) == text, f"run `make notebooks` ({_rel(src)} is not laid out)"
@@ -119,7 +130,28 @@ def test_source_notebook_source_round_trip_changes_nothing(src):
     for cell in in_lab.cells:
         cell.metadata["trusted"] = True
         cell.metadata["editable"] = "nbgrader" not in cell.metadata
+        if "nbgrader" in cell.metadata:
+            cell.metadata["nbgrader"]["task"] = False
     assert nbsource.write_source(in_lab) == text
+    saved = jupytext.writes(in_lab, fmt=nbsource.FORMAT, config=nbsource.config())
+    assert nbformat.writes(nbsource.parse(saved)) == nbformat.writes(committed)
+    assert nbsource.compact_markers(saved) == text
+
+
+def test_short_and_full_nbgrader_metadata_build_the_same_cell():
+    """The short form is what nbgrader's toolbar reads as the same cell type (a missing key is false, a
+    graded cell locked): the build fills in the rest, exactly as nbgrader writes it."""
+    full = {"tests": {"grade": True, "grade_id": "t", "locked": True, "points": 2, "schema_version": 3,
+                      "solution": False},
+            "solution": {"grade": False, "grade_id": "t", "locked": False, "schema_version": 3, "solution": True},
+            "readonly": {"grade": False, "grade_id": "t", "locked": True, "schema_version": 3, "solution": False}}
+    short = {"tests": {"grade": True, "grade_id": "t", "points": 2}, "solution": {"grade_id": "t", "solution": True},
+             "readonly": {"grade_id": "t", "locked": True}}
+    for kind in full:
+        assert nbsource.expand(short[kind]) == full[kind] == nbsource.expand({**full[kind], "task": False})
+        assert nbsource.compact(full[kind]) == short[kind] == nbsource.compact(short[kind])
+        assert list(nbsource.expand(short[kind])) == sorted(full[kind])  # nbgrader's (sorted) key order
+    assert nbsource.expand({"grade": True, "grade_id": "t", "points": 0.5})["points"] == 0.5
 
 
 def _old_format(nb: nbformat.NotebookNode) -> str:

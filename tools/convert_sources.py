@@ -1,14 +1,22 @@
-"""Convert notebook sources from the course's first format to jupytext's percent format (idempotent).
+"""Convert notebook sources to the course's current format (tools/nbsource.py); idempotent.
 
     python tools/convert_sources.py                      # every source in notebooks/
     python tools/convert_sources.py notebooks/lectures/04_dagger.py ...
 
-The first format was parsed by hand: ``# %% locked id=setup``, ``# %% solution id=f``,
-``# %% tests id=test_f points=2``. The new one is jupytext's (tools/nbsource.py): the same cells,
-with nbgrader's metadata on the marker line as JSON, ``# %% nbgrader={"grade": true, ...}``. A
-converted source builds the same notebook, byte for byte, as the old builder built from the old
-source; a source already in the new format is left as it is. The old parser is kept below, as it
-was, to do the conversion; remove this file once no source in the old format is left anywhere.
+It converts from either earlier format:
+
+- the first, parsed by hand: ``# %% locked id=setup``, ``# %% solution id=f``,
+  ``# %% tests id=test_f points=2``;
+- jupytext's percent format with nbgrader's metadata in full on the marker line,
+  ``# %% nbgrader={"grade": true, "grade_id": "test_f", "locked": true, "points": 2, "schema_version": 3,
+  "solution": false}``;
+
+to jupytext's percent format with the short form of that metadata, ``# %% nbgrader={"grade": true,
+"grade_id": "test_f", "points": 2}`` (``nbsource.compact``). A converted source builds the same
+notebook, byte for byte, as its original built; a source already in the current format is left as it
+is. (``make notebooks`` also rewrites a source in the second format, or saved from JupyterLab with
+the toolbar's full metadata, into the short form.) The old parser is kept below, as it was, to do the
+first conversion; remove this file once no source in the first format is left anywhere.
 """
 
 from __future__ import annotations
@@ -132,14 +140,10 @@ def parse_old(text: str, name: str = "<source>") -> nbformat.NotebookNode:
 
 
 def convert(text: str, name: str = "<source>") -> str:
-    """``text`` in the new format: converted when it is in the old one, else laid out as jupytext
-    writes it (a source with no nbgrader cell, such as a lecture, is valid in both formats)."""
-    if not nbsource.is_old_format(text):
-        return nbsource.write_source(nbsource.parse(text, name))
-    nb = parse_old(text, name)
-    for cell in nb.cells:
-        if "nbgrader" in cell.metadata:  # nbgrader's own key order (its Create Assignment toolbar's)
-            cell.metadata["nbgrader"] = dict(sorted(cell.metadata["nbgrader"].items()))
+    """``text`` in the current format: converted from the first format, or from the second (nbgrader's
+    metadata in full), and laid out as jupytext writes it. The converted source must build the notebook
+    the original built, byte for byte, or the conversion stops."""
+    nb = parse_old(text, name) if nbsource.is_old_format(text) else nbsource.parse(text, name)
     new = nbsource.write_source(nb)
     built = nbsource.parse(new, name)
     if nbformat.writes(built) != nbformat.writes(nb):

@@ -5,8 +5,19 @@
 
 A source is a Python script in jupytext's percent format with the settings of notebooks/jupytext.toml:
 cells start at ``# %%`` lines, markdown cells at ``# %% [markdown]``, and an nbgrader cell carries
-its metadata on its marker line, ``# %% nbgrader={"grade": true, "grade_id": ..., ...}``, exactly as
-jupytext writes it when an instructor opens the source in JupyterLab as a notebook and saves it.
+on its marker line the nbgrader metadata that says what it is, and nothing that follows from that:
+
+    # %% nbgrader={"grade_id": "setup", "locked": true}               read-only
+    # %% nbgrader={"grade_id": "f", "solution": true}                 an answer (unlocked)
+    # %% nbgrader={"grade": true, "grade_id": "test_f", "points": 2}  autograder tests (locked)
+
+This is nbgrader's own cell metadata with the keys that are false or implied left out, which is how
+nbgrader's Create Assignment toolbar reads it (a missing key is false; a graded cell is locked), and
+jupytext's own ``key=value`` cell metadata, so JupyterLab opens a source as a notebook with its cell
+types shown. The build fills in the rest (``expand``: locked, schema 3, false flags); a source whose
+metadata the toolbar wrote in full (``"locked": true, "schema_version": 3, "task": false``) builds
+the same notebook, and ``build`` writes it back in the short form (``compact``), as does the
+instructor's JupyterLab when it saves a source (jupyter/instructor/jupyter_server_config.py).
 
 The committed notebooks are outputs-free and byte-identical to what ``build`` writes, so a diff in
 review is a diff of the ``.py`` source. ``build`` also rewrites a source into jupytext's own layout
@@ -15,6 +26,7 @@ review is a diff of the ``.py`` source. ``build`` also rewrites a source into ju
 
 from __future__ import annotations
 
+import copy
 import json
 import re
 import sys
@@ -35,7 +47,6 @@ MARKER = re.compile(r"^# %%(.*)$")
 HEADER = re.compile(r"^(?P<markdown> \[markdown\])?(?: nbgrader=(?P<meta>\{.*\}))?\s*$")
 OLD_WORDS = re.compile(r"(?:^|\s)(?:locked|solution|tests|id=\S*|points=\S*)(?=\s|$)")
 CONVERTER = "python tools/convert_sources.py"
-NBGRADER_KEYS = {"grade", "grade_id", "locked", "schema_version", "solution"}
 
 
 class SourceError(ValueError):
@@ -86,22 +97,65 @@ def _check_layout(text: str, name: str) -> None:
             raise SourceError(f"{where}: markdown lines start with '# ', got {line!r}")
 
 
-def _check_nbgrader(meta: object, cell: nbformat.NotebookNode, where: str) -> None:
-    if not isinstance(meta, dict) or not NBGRADER_KEYS <= meta.keys():
-        raise SourceError(f"{where}: nbgrader metadata needs {sorted(NBGRADER_KEYS)}, got {meta!r}")
-    if meta["schema_version"] != 3:
+# the keys an nbgrader cell may carry (nbgrader's schema 3); the course uses three of its cell types
+NBGRADER_ALL_KEYS = {"grade", "grade_id", "locked", "points", "schema_version", "solution", "task"}
+
+
+def expand(meta: object, where: str = "<cell>", markdown: bool = False) -> dict:
+    """nbgrader's full metadata (schema 3, as the built notebooks carry it) of a cell whose source says
+    ``meta``: the short form (``compact``) or the full one, as nbgrader's toolbar writes it."""
+    if not isinstance(meta, dict) or not meta.get("grade_id") or not isinstance(meta["grade_id"], str):
+        raise SourceError(f"{where}: nbgrader metadata needs a grade_id, e.g. "
+                          f'nbgrader={{"grade_id": "f", "solution": true}}, got {meta!r}')
+    unknown = sorted(set(meta) - NBGRADER_ALL_KEYS)
+    if unknown:
+        raise SourceError(f"{where}: unknown nbgrader metadata {unknown} (the keys are {sorted(NBGRADER_ALL_KEYS)})")
+    flags = {key: meta.get(key, False) for key in ("grade", "solution", "task")}
+    for key, value in [*flags.items(), ("locked", meta.get("locked", False))]:
+        if not isinstance(value, bool):
+            raise SourceError(f"{where}: nbgrader's {key!r} is true or false, got {value!r}")
+    if meta.get("schema_version", 3) != 3:
         raise SourceError(f"{where}: nbgrader metadata follows schema 3, got {meta['schema_version']!r}")
-    if not meta["grade_id"]:
-        raise SourceError(f"{where}: an nbgrader cell needs a grade_id")
-    points = meta.get("points")
-    if meta["grade"] and not (isinstance(points, (int, float)) and points > 0):
-        raise SourceError(f"{where}: a graded (tests) cell needs points > 0, got {points!r}")
-    if not meta["grade"] and points is not None:
-        raise SourceError(f"{where}: only graded (tests) cells carry points")
-    if cell.cell_type == "markdown" and (meta["grade"] or meta["solution"]):
-        raise SourceError(f"{where}: markdown cells cannot be solution or tests cells here")
-    if meta["solution"] and meta["locked"] or meta["grade"] and not meta["locked"]:
+    if flags["task"] or flags["grade"] and flags["solution"]:
+        raise SourceError(f"{where}: manually graded cells (tasks, answers with points) are not used in this "
+                          f"course: a cell is read-only, an answer (solution) or autograder tests (grade)")
+    grade, solution = flags["grade"], flags["solution"]
+    locked = meta.get("locked", grade)
+    if solution and locked or grade and not locked:
         raise SourceError(f"{where}: solution cells are unlocked and tests cells locked, got {meta!r}")
+    if not (grade or solution or locked):
+        raise SourceError(f"{where}: an nbgrader cell is read-only (\"locked\": true), an answer "
+                          f"(\"solution\": true) or autograder tests (\"grade\": true), got {meta!r}")
+    points = meta.get("points")
+    if grade and (isinstance(points, bool) or not (isinstance(points, (int, float)) and points > 0)):
+        raise SourceError(f"{where}: a graded (tests) cell needs points > 0, got {points!r}")
+    if not grade and points is not None:
+        raise SourceError(f"{where}: only graded (tests) cells carry points")
+    if markdown and (grade or solution):
+        raise SourceError(f"{where}: markdown cells cannot be solution or tests cells here")
+    full = {"grade": grade, "grade_id": meta["grade_id"], "locked": locked, "schema_version": 3, "solution": solution}
+    if grade:
+        full["points"] = points
+    return dict(sorted(full.items()))
+
+
+def compact(meta: dict) -> dict:
+    """The short form of nbgrader metadata ``meta`` (full or short): the grade_id, the one flag that is
+    true (grade, solution or locked) and a graded cell's points; ``expand`` gives the rest back."""
+    full = expand(meta)
+    short = {"grade_id": full["grade_id"]}
+    if full["grade"]:
+        short.update(grade=True, points=full["points"])
+    elif full["solution"]:
+        short["solution"] = True
+    else:
+        short["locked"] = True
+    return dict(sorted(short.items()))
+
+
+def canonical(text: str, name: str = "<source>") -> str:
+    """Source ``text`` as the course keeps it: laid out as jupytext writes it, nbgrader metadata short."""
+    return write_source(parse(text, name))
 
 
 def parse(text: str, name: str = "<source>") -> nbformat.NotebookNode:
@@ -113,7 +167,7 @@ def parse(text: str, name: str = "<source>") -> nbformat.NotebookNode:
         meta = cell.metadata.get("nbgrader")
         cell.metadata = nbformat.NotebookNode()
         if meta is not None:
-            _check_nbgrader(meta, cell, f"{name}: cell {i + 1}")
+            meta = expand(meta, f"{name}: cell {i + 1}", markdown=cell.cell_type == "markdown")
             cell.metadata["nbgrader"] = meta
             ids.append(meta["grade_id"])
         cell["id"] = f"cell-{i:03d}"
@@ -127,8 +181,30 @@ def parse(text: str, name: str = "<source>") -> nbformat.NotebookNode:
     return nb
 
 
+def compact_markers(text: str) -> str:
+    """``text`` with the nbgrader metadata of each marker line in the short form, nothing else changed
+    (what the instructor's JupyterLab applies to a source it saves; a line it cannot read stays)."""
+    from jupytext.cell_metadata import dumps
+
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
+        match = MARKER.match(line)
+        header = HEADER.match(match.group(1)) if match else None
+        if header and header["meta"]:
+            try:
+                short = compact(json.loads(header["meta"]))
+            except (ValueError, SourceError):
+                continue
+            lines[i] = "# %%" + (" [markdown]" if header["markdown"] else "") + " nbgrader=" + dumps(short)
+    return "\n".join(lines)
+
+
 def write_source(nb: nbformat.NotebookNode) -> str:
-    """The source of notebook ``nb``, as jupytext (and so JupyterLab) writes it."""
+    """The source of notebook ``nb``, as jupytext (and so JupyterLab) writes it, nbgrader metadata short."""
+    nb = copy.deepcopy(nb)
+    for cell in nb.cells:
+        if "nbgrader" in cell.metadata:
+            cell.metadata["nbgrader"] = compact(cell.metadata["nbgrader"])
     return jupytext.writes(nb, fmt=FORMAT, config=config())
 
 

@@ -40,7 +40,7 @@
 # terminal in the course folder, or use the cell at the very end (in JupyterLab's terminal plain
 # `python` may not be the course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import math
 
 import numpy as np
@@ -94,7 +94,7 @@ tiny_pi = np.array([[0.6, 0.4],
 # Hint: fancy indexing `policy[t, states[..., :-1], actions]` picks $\pi_t(a_t \mid s_t)$ for every
 # step of every trajectory at once.
 
-# %% nbgrader={"grade": false, "grade_id": "trajectory_log_likelihood", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "trajectory_log_likelihood", "solution": true}
 def trajectory_log_likelihood(mdp, policy, states, actions):
     """log p_pi(xi) of one trajectory or of each trajectory of a batch.
 
@@ -126,7 +126,7 @@ def trajectory_log_likelihood(mdp, policy, states, actions):
 # Try it: the trajectory s0=1, a0=0, s1=0, a1=1, s2=1 of the tiny MDP.
 trajectory_log_likelihood(tiny, tiny_pi, np.array([1, 0, 1]), np.array([0, 1]))
 
-# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_hand_example", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_hand_example", "points": 2}
 # By hand: p0(1) pi(0|1) P(0|1,0) pi(1|0) P(1|0,1) = 0.7 * 0.25 * 0.5 * 0.4 * 0.8 = 0.028 exactly.
 # One trajectory gives shape (), float64; a batch of 2 gives (2,); a batch of ONE gives (1,).
 expected = math.log(0.7 * 0.25 * 0.5 * 0.4 * 0.8)
@@ -167,7 +167,7 @@ for _seed, (_S, _A, _T) in [(101, (4, 3, 5)), (102, (6, 2, 8))]:
     assert_shape(_b1, (1,), name="hidden: a batch of one")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_sums_to_one", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_sums_to_one", "points": 2}
 # p_pi is a distribution over trajectories: over ALL 3^4 * 2^3 = 648 sequences of a random MDP with
 # S = 3, A = 2, T = 3, the probabilities exp(log p) must sum to 1. Here P, p0 and a time-indexed
 # policy have zeros, so many sequences are impossible (log p = -inf, exp = 0).
@@ -198,7 +198,7 @@ for _seed, (_S, _A, _T) in [(201, (2, 3, 3)), (202, (4, 2, 2))]:
     assert_close(_log_p, _oracle(_mdp, _pi, _all_s, _all_a), rtol=1e-10, name=f"hidden: every log p (seed {_seed})")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_monte_carlo", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_monte_carlo", "points": 2}
 # Sample 20 000 trajectories with a TIME-INDEXED policy and compare how often each of the
 # 32 possible sequences occurs with exp(log p). Tolerance: 5 standard errors + 0.001.
 rng = np.random.default_rng(1)
@@ -225,7 +225,7 @@ _f = np.bincount(trajectory_index(_s, _a, 3, 2), minlength=len(_p)) / n
 assert (np.abs(_f - _p) <= 5 * np.sqrt(_p * (1 - _p) / n) + 1e-3).all(), "hidden: Monte Carlo frequencies"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_impossible_without_warnings", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_impossible_without_warnings", "points": 2}
 # Impossible trajectories have log-likelihood -inf, computed WITHOUT any warning (the specification;
 # a warning fails this test with its own text). Trajectory 0 starts where p0 = 0, 1 takes an action
 # pi gives probability 0, 2 makes a transition P forbids; 3 is possible. Then a deterministic
@@ -262,7 +262,7 @@ _lp = assert_no_warnings(trajectory_log_likelihood, _mdp, _pi, _all_s[:3000], _a
 assert np.isneginf(_lp).any()
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_long_horizon", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_trajectory_log_likelihood_long_horizon", "points": 1}
 # 2000 steps, every probability 0.5: p(xi) = 0.5^4000 is far below the smallest float64 (1e-308),
 # but its log is just 4000 log(0.5). A product of probabilities would give log(0) = -inf.
 mdp = M.chain(2, horizon=2000, slip=0.5)  # every transition probability is 0.5
@@ -310,7 +310,7 @@ assert_close(quietly(trajectory_log_likelihood, _mdp, _pi, _s, _a), _oracle(_mdp
 # "divide by zero"); `np.errstate(divide="ignore", invalid="ignore")` silences both, and
 # `np.where` replaces the `nan` rows. A warning costs no points here.
 
-# %% nbgrader={"grade": false, "grade_id": "bc_counting", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "bc_counting", "solution": true}
 def bc_counting(states, actions, n_states, n_actions, *, time_indexed=False):
     """Tabular behavior cloning: the maximum-likelihood policy, by counting.
 
@@ -339,7 +339,7 @@ def bc_counting(states, actions, n_states, n_actions, *, time_indexed=False):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_hand_example", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_hand_example", "points": 2}
 # Two demonstrations in a 3-state, 2-action MDP. (state, action) pairs taken:
 #   (0, 1), (1, 0)  and  (0, 0), (0, 1)    -- the final states take no action
 # so pi(.|0) = [1/3, 2/3], pi(.|1) = [1, 0], state 2 is never visited: uniform [1/2, 1/2].
@@ -379,7 +379,7 @@ assert_close(quietly(bc_counting, _s[4], _a[4], 7, 3), _count_oracle(_s[4], _a[4
              name="hidden: one random demonstration")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_rows_and_unvisited", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_rows_and_unvisited", "points": 1}
 # Few demonstrations on a gridworld leave most states unvisited: every row must still be a
 # probability vector, and unvisited states get exactly the uniform distribution, stationary and
 # time-indexed.
@@ -413,7 +413,7 @@ _unv_t0 = np.setdiff1d(np.arange(9), _s[:, 0])
 assert_close(_got_t[0, _unv_t0], 0.2, name="hidden: unvisited (t=0, s) rows")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_maximises_likelihood", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_maximises_likelihood", "points": 2}
 # Maximum likelihood: no other policy explains the demonstrations better. Compare the counted
 # policy with the policy that generated the data and with 200 random perturbations of it.
 def data_log_likelihood(pi, states, actions):
@@ -446,7 +446,7 @@ for _i in range(100):
     assert _best >= data_log_likelihood(_other, _s, _a), "hidden: a perturbation beats the counted policy"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_time_indexed", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_counting_time_indexed", "points": 1}
 # time_indexed=True counts each step separately: shape (T, S, A).
 # Step 0 saw (0, 1) and (0, 0); step 1 saw (1, 0) and (0, 1).
 states = np.array([[0, 1, 1], [0, 0, 1]])
@@ -508,7 +508,7 @@ assert_close(quietly(bc_counting, _s, _a, 5, 3, time_indexed=True), _count_oracl
 # $\pi(a \mid s) = 0$: $0 \log 0 = 0$); a demonstrated action to which $\pi$ gives probability 0 makes
 # the expected KL $+\infty$; unvisited states contribute nothing. A warning costs nothing here.
 
-# %% nbgrader={"grade": false, "grade_id": "bc_expected_kl", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "bc_expected_kl", "solution": true}
 def bc_expected_kl(policy, states, actions):
     """sum_s d(s) KL(q_s || pi(. | s)) over the demonstrations' states (or (t, s) pairs).
 
@@ -540,7 +540,7 @@ def bc_expected_kl(policy, states, actions):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_expected_kl_hand_example", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_expected_kl_hand_example", "points": 2}
 # The demonstrations of part 2's hand example: pairs (0, 1), (1, 0), (0, 0), (0, 1); M = 4.
 # d = [3/4, 1/4, 0]; q_0 = [1/3, 2/3], q_1 = [1, 0]. For pi = [[1/2, 1/2], [1/4, 3/4], [1, 0]]:
 # KL(q_0 || pi_0) = 1/3 log(2/3) + 2/3 log(4/3), KL(q_1 || pi_1) = log 4, state 2 contributes nothing.
@@ -580,7 +580,7 @@ _exp = (3 / 9) * ((2 / 3) * math.log((2 / 3) / 0.3) + (1 / 3) * math.log((1 / 3)
 assert_close(quietly(bc_expected_kl, _pi, _states, _actions), _exp, rtol=1e-12, name="hidden: a 3-state hand example")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_bc_expected_kl_is_the_nll_minus_its_minimum", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_bc_expected_kl_is_the_nll_minus_its_minimum", "points": 2}
 # The derivation, checked against enumeration: for random policies pi, the expected KL equals
 # (NLL(pi) - NLL(counted policy)) / M, with the NLLs summed term by term in plain Python.
 def nll_terms(pi, states, actions):
@@ -643,7 +643,7 @@ check_decomposition(1302, 5, 3, 6, time_indexed=True)
 # $e^{1000}$ overflows, so compute the log-softmax as $\theta_{s,a} - \max_b \theta_{s,b} -
 # \log \sum_b e^{\theta_{s,b} - \max_b \theta_{s,b}}$. The tests compare with finite differences.
 
-# %% nbgrader={"grade": false, "grade_id": "softmax_log_likelihood_gradient", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "softmax_log_likelihood_gradient", "solution": true}
 def softmax_log_likelihood_gradient(logits, states, actions):
     """The average log-likelihood of the demonstrations under a softmax policy, and its gradient.
 
@@ -669,7 +669,7 @@ def softmax_log_likelihood_gradient(logits, states, actions):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_softmax_gradient_finite_differences", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_softmax_gradient_finite_differences", "points": 2}
 # Central finite differences of L in float64 (step 1e-5), entry by entry, at random logits; and L
 # itself against a plain-Python sum of log-softmax terms. A batch of one and one trajectory too.
 def log_likelihood_by_hand(logits, states, actions):
@@ -714,7 +714,7 @@ check_gradient(1401, 5, 4, 6, 15)
 check_gradient(1402, 2, 5, 3, 7)
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_softmax_gradient_stationary_and_stable", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_softmax_gradient_stationary_and_stable", "points": 2}
 # (1) At the logits of the counted policy (log of its probabilities) the gradient vanishes; (2) every
 # row of the gradient sums to 0 (adding a constant to a row of logits changes nothing); (3) with
 # logits of size 1000 the result is finite and exact: pi = [1, e^-1000, ...] to float precision.

@@ -28,7 +28,7 @@
 # (or use the cell at the very end). In JupyterLab's terminal, plain `python` may not be the
 # course's environment: `make check` and that cell always use the right one.
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import math
 import time
 
@@ -86,7 +86,7 @@ class LinearPolicy:
 # The tests use float32 inputs with `log_std` as extreme as $\pm 50$, where the true NLL is an
 # ordinary number.
 
-# %% nbgrader={"grade": false, "grade_id": "gaussian_nll", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "gaussian_nll", "solution": true}
 def gaussian_nll(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     """Negative log-density of ``act`` under N(mean, diag(exp(log_std))^2), per sample.
 
@@ -106,7 +106,7 @@ def gaussian_nll(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_matches_normal", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_matches_normal", "points": 2}
 # Against torch.distributions.Normal in float64: a batch (B, d), a batch of one, and a log_std of
 # shape (d,) shared by the batch; d = 2 and d = 3.
 gen = torch.Generator().manual_seed(0)
@@ -144,7 +144,7 @@ checks.assert_close(checks.quietly(gaussian_nll, mean, ls, act), normal_nll_floa
                     rtol=1e-5, atol=1e-5, name="gaussian_nll with log_std of shape (act_dim,)")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_extreme_log_std", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_extreme_log_std", "points": 2}
 # Rows with tiny and huge standard deviations, in float32. act - mean = z * std with z = 0.5,
 # so the exact NLL of each row is 0.125 + log_std + log(2 pi) / 2, an ordinary number.
 log_std = torch.tensor([[-50.0], [-20.0], [10.0], [50.0]])
@@ -168,7 +168,7 @@ checks.assert_close(nll, normal_nll_float64(mean, log_std, act), rtol=1e-5, atol
                     name="gaussian_nll for log_std in [-50, 50]")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_gradients", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_gaussian_nll_gradients", "points": 1}
 # The closed forms derived above: d nll / d mean_j = -z_j / sigma_j and d nll / d log_std_j = 1 - z_j^2.
 def check_gradients(seed, B, d):
     gen = torch.Generator().manual_seed(seed)
@@ -220,7 +220,7 @@ check_gradients(32, 1, 1)
 #   same seed gives identical weights, another seed other weights;
 # - **steps**: the number of Adam steps (the seed test passes a small one).
 
-# %% nbgrader={"grade": false, "grade_id": "novice_demos", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "novice_demos", "locked": true}
 class Novice:
     """Pushes towards the goal, and *with* its velocity instead of against it (the wrong sign of
     damping), so it overshoots more and more. Acts on the true state, like the expert."""
@@ -249,7 +249,7 @@ def held_out_nll(policy, held_out) -> float:
     return float(normal_nll_float64(out[0], out[1], labels).mean())
 
 
-# %% nbgrader={"grade": false, "grade_id": "train_bc", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "train_bc", "solution": true}
 def train_bc(demos: list, *, seed: int, steps: int = 500) -> torch.nn.Module:
     """Behavior cloning: a Gaussian policy fit to the expert's labels in ``demos``.
 
@@ -277,7 +277,7 @@ def train_bc(demos: list, *, seed: int, steps: int = 500) -> torch.nn.Module:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_bc_learns_the_expert", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_bc_learns_the_expert", "points": 3}
 # What the policy learned (held-out NLL of the expert's labels), what it does (success), and the
 # CPU budget. Held-out states: 10 other novice episodes, labelled by the expert.
 held_out = rollout(ENV, NOVICE, 10, seed=60_000, expert=EXPERT)
@@ -308,7 +308,7 @@ assert result.success_rate >= 0.8, \
 assert cpu <= 5.0, f"on other demonstrations train_bc took {cpu:.1f} s of CPU, the budget is 5 s"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_bc_contract", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_bc_contract", "points": 2}
 # The module's outputs for a batch of B states and for a batch of one; what the seed does.
 obs, _ = flatten(demos[:3])
 for batch in (obs, obs[:1]):
@@ -362,7 +362,7 @@ assert not same(first, weights(checks.quietly(train_bc, demos[5:7], seed=12, ste
 # definite (the data vary *less* than the noise in some direction, and no covariance of the states
 # can explain them), raise a `ValueError` that says so: the correction has nothing to invert.
 
-# %% nbgrader={"grade": false, "grade_id": "corrected_fit", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "corrected_fit", "solution": true}
 def corrected_fit(obs: np.ndarray, labels: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Errors-in-variables least squares: labels ~ gain @ s + bias, from obs = s + noise.
 
@@ -393,7 +393,7 @@ def corrected_fit(obs: np.ndarray, labels: np.ndarray, noise: np.ndarray) -> tup
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_exact_moments", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_exact_moments", "points": 2}
 # Hand-made data whose moments are exact: obs = +-1 on each axis (mean 0, S_oo = diag(1/2, 1/2)),
 # labels = 3 + 2 o_0 - o_1 (S_ao = [1, -1/2]). With noise std (1/2, 1/2), S_oo - Sigma_eps = diag(1/4, 1/4),
 # so gain = S_ao (S_oo - Sigma_eps)^-1 = [4, -2] and bias = 3 exactly.
@@ -433,7 +433,7 @@ checks.assert_close(_gain, _s_ao @ np.diag([1.0, 4.0, 4.0]), rtol=1e-12, atol=1e
 checks.assert_close(_bias, [-1.0, 4.0] - _gain @ np.array([1.0, 2.0, 3.0]), rtol=1e-12, atol=1e-12, name="hidden: bias")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_recovers_the_gain", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_recovers_the_gain", "points": 2}
 # Monte Carlo: 200 000 Gaussian states with a correlated covariance (eigenvalues 1 to 0.5), noise of
 # variance 0.3, labels = G s + b exactly. Plain least squares is off by about 0.7; the corrected fit
 # must recover every entry of G and b within 0.05 (its sampling error here is about 0.005, at most
@@ -462,7 +462,7 @@ checks.assert_close(_gain, _g, rtol=0, atol=0.05, name="hidden: corrected gain, 
 checks.assert_close(_bias, _b, rtol=0, atol=0.05, name="hidden: corrected bias, correlated noise, 2 actions")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_refuses_uninformative_data", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_corrected_fit_refuses_uninformative_data", "points": 1}
 # Observations that vary less than the stated noise in one direction: S_oo - Sigma_eps has a
 # negative eigenvalue, and corrected_fit must raise a ValueError.
 rng = np.random.default_rng(3)
@@ -507,7 +507,7 @@ else:
 # that works on one seed by luck will not do: think about where in an episode the states vary most,
 # and measure your design over many seeds before you commit (the cell after the tests is yours).
 
-# %% nbgrader={"grade": false, "grade_id": "collect_demos", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "collect_demos", "solution": true}
 def collect_demos(seed: int) -> list:
     """At most 500 labelled steps of the expert on the noisy cart-pole, designed so that the
     corrected fit of part 3 balances the pole.
@@ -528,7 +528,7 @@ def collect_demos(seed: int) -> list:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_collect_demos_follows_the_rules", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_collect_demos_follows_the_rules", "points": 2}
 def check_rules(demos, seed):
     demos = list(demos)
     assert demos and all(isinstance(t, il_course.data.Trajectory) for t in demos), \
@@ -560,7 +560,7 @@ for _seed in (20_000_000, 30_000_000, 40_000_000):
     check_rules(collect_demos(_seed), seed=_seed)
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_collect_demos_corrected_fit_balances", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_collect_demos_corrected_fit_balances", "points": 3}
 def balanced(seed) -> float:
     demos = collect_demos(seed)
     assert sum(len(t) for t in demos) <= 500, "at most 500 labelled steps"

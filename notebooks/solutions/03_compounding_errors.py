@@ -36,7 +36,7 @@
 # folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
 # course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import math
 import time
 import warnings
@@ -130,7 +130,7 @@ def sampled_cost(mdp, policy, cost, n, rng):
 # Return all $T + 1$ of them, row $t$ = $p_t$. A stationary `(S, A)` policy means
 # $\pi_t = \pi$ for every $t$. Hint: `np.einsum("s,sa,sap->p", p_t, pi_t, mdp.P)` is one step.
 
-# %% nbgrader={"grade": false, "grade_id": "state_marginals", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "state_marginals", "solution": true}
 def state_marginals(mdp, policy):
     """p_t(s | pi) for t = 0 .. T, exactly.
 
@@ -157,7 +157,7 @@ def state_marginals(mdp, policy):
 # Try it on the tiny MDP.
 state_marginals(tiny, tiny_pi)
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_hand_example", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_hand_example", "points": 2}
 # By hand: under tiny_pi the state chain is K[0] = 0.6 P[0, 0] + 0.4 P[0, 1] = [0.62, 0.38] and
 # K[1] = 0.25 P[1, 0] + 0.75 P[1, 1] = [0.125, 0.875]; p_1 = p_0 K, p_2 = p_1 K.
 got = state_marginals(tiny, tiny_pi)
@@ -190,7 +190,7 @@ for _seed, (_S, _A, _T), _ti in [(101, (3, 2, 3), True), (102, (4, 3, 2), False)
                  name=f"hidden: enumeration of every trajectory (seed {_seed})")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_monte_carlo", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_monte_carlo", "points": 2}
 # 20 000 sampled episodes of a time-indexed policy on a random MDP with zero transitions: the
 # frequency of each state at each step within 5 standard errors (+ 0.002) of p_t(s).
 rng = np.random.default_rng(0)
@@ -217,7 +217,7 @@ _f = np.stack([np.bincount(_s[:, t], minlength=4) / n for t in range(6)])
 assert (np.abs(_f - _p) <= 5 * np.sqrt(_p * (1 - _p) / n) + 2e-3).all(), "hidden: Monte Carlo, stationary policy"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_time_indexed", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_time_indexed", "points": 1}
 # On a chain (LEFT=0, RIGHT=1, no slip, start in state 0) the policy right, left, right visits
 # the states 0, 1, 0, 1 for sure.
 chain = M.chain(3, horizon=3)
@@ -231,7 +231,7 @@ _pi[[0, 1, 2, 3], :, [1, 1, 0, 1]] = 1.0  # right, right, left, right from state
 assert_close(state_marginals(_chain, _pi), np.eye(4)[[1, 2, 3, 2, 3]], name="hidden: right, right, left, right")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_long_horizon", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_marginals_long_horizon", "points": 1}
 # 1000 steps on the tightrope with a learner that slips with probability 0.003: it is still on
 # the rope at step t with probability (1 - 0.003)^t (one slip and it is fallen for good).
 rope = M.tightrope(1000)
@@ -247,7 +247,7 @@ assert_close(p[:, M.ROPE], 0.997 ** np.arange(1001), rtol=1e-9, name="p_t(on the
 #
 # The last state $s_T$ takes no action and costs nothing. You may call your `state_marginals`.
 
-# %% nbgrader={"grade": false, "grade_id": "expected_cost", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "expected_cost", "solution": true}
 def expected_cost(mdp, policy, cost):
     """J(pi) = sum_{t<T} E[c_t(s_t, a_t)] under pi, exactly.
 
@@ -269,7 +269,7 @@ def expected_cost(mdp, policy, cost):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_hand_example", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_hand_example", "points": 2}
 # The tiny MDP with cost 1 for action 1 in state 0 and for action 0 in state 1:
 # step t costs p_t(0) pi(1 | 0) + p_t(1) pi(0 | 1) = 0.4 p_t(0) + 0.25 p_t(1).
 cost = np.array([[0.0, 1.0], [1.0, 0.0]])
@@ -288,7 +288,7 @@ for _seed, (_S, _A, _T) in [(301, (3, 2, 3)), (302, (2, 3, 4)), (303, (4, 2, 2))
                  name=f"hidden: enumeration (seed {_seed})")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_monte_carlo", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_monte_carlo", "points": 2}
 # A time-indexed policy and a time-indexed cost on a random MDP: exact J against 20 000
 # sampled episodes, within 4 standard errors.
 rng = np.random.default_rng(1)
@@ -310,7 +310,7 @@ _m, _se = sampled_cost(_mdp, _pi, _c, 20_000, _rng)
 assert abs(expected_cost(_mdp, _pi, _c) - _m) <= 4 * _se, "hidden: Monte Carlo over 40 steps"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_imitation", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_expected_cost_imitation", "points": 2}
 # The imitation cost 1 - expert: the expert makes no mistakes, and a learner that errs with
 # probability eps in EVERY state (spreading its mistakes over the other actions) makes exactly
 # eps T mistakes in expectation, whatever the dynamics. Time-indexed expert, T = 500.
@@ -378,7 +378,7 @@ assert_close(expected_cost(_mdp, _learner[0], _c2), _J, rtol=1e-9, name="hidden:
 # tests check the value $J(\pi^{\text{worst}})$ and the constraint, not which action you picked.
 # Use your `state_marginals` for the expert's support.
 
-# %% nbgrader={"grade": false, "grade_id": "worst_case_learner", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "worst_case_learner", "solution": true}
 def worst_case_learner(mdp, expert, eps):
     """The time-indexed learner with error exactly eps on the expert's states that maximises J.
 
@@ -416,7 +416,7 @@ def worst_case_learner(mdp, expert, eps):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_tightrope", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_tightrope", "points": 2}
 # On the tightrope (3 actions: 0 the expert's, 1 and 2 slips) the expert is always on the rope.
 # The worst learner slips with probability eps on the rope, and once fallen always errs.
 eps = 0.1
@@ -438,7 +438,7 @@ for _T, _eps, _A in [(1, 0.3, 2), (25, 0.02, 4), (200, 0.005, 2)]:
     assert_close(_l[:, M.ROPE, 0], 1 - _eps, name="hidden: on the rope, 1 - eps on the expert's action")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_picks_the_worst_mistake", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_picks_the_worst_mistake", "points": 2}
 # A 3-state MDP with 3 actions, start in state 0, the expert always takes action 0:
 #   state 0 (the expert's): action 0 stays, action 1 leads to state 1, action 2 to state 2;
 #   state 1 (a puddle): every action leads back to state 0;
@@ -486,7 +486,7 @@ for _seed, (_S, _A, _T) in [(601, (3, 3, 2)), (602, (3, 2, 3)), (603, (3, 3, 2))
                  name=f"hidden: J of worst_case_learner vs the brute-force maximum (seed {_seed})")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_time_indexed_support", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_worst_case_learner_time_indexed_support", "points": 2}
 # The expert walks right along a chain: at step t it is in state t, nowhere else. A learner that
 # slips left at step 0 is in state 0 at step 1, where the expert never is AT THAT STEP: there it
 # is unconstrained. The worst learner's error on the expert's distribution is eps at every step,
@@ -541,7 +541,7 @@ assert_close(_l0[_sup], _ex[_sup], name="hidden: eps = 0 is the expert on its st
 # Then **implement** it without any loop over $t$: the tests call it with horizons up to
 # $10^{12}$ and a time limit. Return a Python float, without warnings for any valid input.
 
-# %% nbgrader={"grade": false, "grade_id": "tightrope_cost", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "tightrope_cost", "solution": true}
 def tightrope_cost(eps, horizon, *, recovery=0.0, eps_off=1.0):
     """Expected number of mistakes in `horizon` steps on the tightrope, in closed form.
 
@@ -567,7 +567,7 @@ def tightrope_cost(eps, horizon, *, recovery=0.0, eps_off=1.0):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_small_cases", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_small_cases", "points": 2}
 # By hand: T = 1 costs eps (the walker starts on the rope). T = 2 without a net, erring for sure
 # once fallen: eps at step 0, then eps (1 - eps) + 1 * eps at step 1: 3 eps - eps^2.
 assert_scalar(tightrope_cost(0.1, 1), name="tightrope_cost(0.1, 1)")
@@ -590,7 +590,7 @@ for _ in range(30):
                  name=f"hidden: eps={_eps:.3f}, T={_T}, recovery={_r:.3f}, eps_off={_eo:.3f}")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_monte_carlo", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_monte_carlo", "points": 2}
 # The tightrope MDP itself, 20 000 sampled episodes, within 4 standard errors.
 rng = np.random.default_rng(3)
 for eps, T, r, eps_off in [(0.02, 60, 0.0, 1.0), (0.05, 40, 0.3, 1.0), (0.1, 30, 0.2, 0.4)]:
@@ -614,7 +614,7 @@ for _eps, _T, _r, _eo in [(0.2, 500, 0.0, 1.0), (0.01, 300, 0.05, 0.7), (0.3, 10
                  name=f"hidden: exact propagation (eps={_eps}, T={_T}, recovery={_r}, eps_off={_eo})")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_limits", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_limits", "points": 2}
 # Edge cases, without warnings (warnings are errors here): nothing ever happens (eps = r = 0);
 # certain slip; equal errors everywhere (eps T); and the bounds of the lecture without a net:
 # the worst learner's cost is below eps T (T+1) / 2 and T, and close to eps T (T+1) / 2 when eps T is small.
@@ -640,7 +640,7 @@ with warnings.catch_warnings():
                  name="hidden: eps = r = 0.5, eps_off = 0")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_huge_horizon", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_tightrope_cost_huge_horizon", "points": 2}
 # Horizons up to 10**12 in O(1): 200 calls in well under a second, finite, 0 <= J <= T, and with a
 # net the cost grows linearly for large T (equal increments from T to 2T and from 2T to 3T).
 start = time.perf_counter()

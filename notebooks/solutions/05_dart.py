@@ -23,7 +23,7 @@
 # included, save it and run `make check NB=work/05_dart.ipynb` (your copy; in the student edition `NB=exercises/05_dart/05_dart.ipynb`) in a terminal in the
 # course folder, or use the cell at the very end.
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -98,7 +98,7 @@ def assert_noise(deviations, cov, what):
 # $\Sigma$ (no noise in some direction, e.g. $\Sigma = 0$), which is allowed here; with
 # `w, V = np.linalg.eigh(cov)`, `L = V * np.sqrt(np.clip(w, 0, None))` works for every valid $\Sigma$.
 
-# %% nbgrader={"grade": false, "grade_id": "noisy_expert", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "noisy_expert", "solution": true}
 def noisy_expert(expert, cov, rng: np.random.Generator) -> Callable:
     """An executor of expert(state) + eps, eps ~ N(0, cov) independently per row, drawn from rng.
 
@@ -133,7 +133,7 @@ def noisy_expert(expert, cov, rng: np.random.Generator) -> Callable:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_noisy_expert_distribution", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_noisy_expert_distribution", "points": 2}
 rng = np.random.default_rng(0)
 states = rng.normal(size=(20_000, 4))
 for cov in (np.diag([0.3, 0.05]), np.array([[0.5, 0.3], [0.3, 0.4]])):
@@ -159,7 +159,7 @@ executor = checks.quietly(noisy_expert, EXPERT, np.array([[0.49]]), np.random.de
 assert_noise(checks.to_numpy(checks.quietly(executor, states)) - EXPERT(states), np.array([[0.49]]), "hidden: 1-D")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_noisy_expert_checks", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_noisy_expert_checks", "points": 1}
 bad = [(np.eye(3), "shape (3, 3) for a 2-D expert"), (np.array([[1.0, 0.5], [0.0, 1.0]]), "not symmetric"),
        (np.array([[1.0, 2.0], [2.0, 1.0]]), "an eigenvalue -1"), (np.array([[np.nan, 0], [0, 1.0]]), "nan")]
 for cov, what in bad:
@@ -185,7 +185,7 @@ checks.quietly(noisy_expert, Expert2D(), np.diag([1.0, -1e-13]), np.random.defau
 # seeds) until you have **exactly** `n_labels` steps; from the last episode keep only the steps
 # you need. Return a `Demos` record.
 
-# %% nbgrader={"grade": false, "grade_id": "demos", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "demos", "locked": true}
 class Demos(NamedTuple):
     """n labelled steps, in the order they were collected."""
 
@@ -197,7 +197,7 @@ class Demos(NamedTuple):
     lengths: tuple  # steps taken from each of those episodes (they sum to n)
 
 
-# %% nbgrader={"grade": false, "grade_id": "collect", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "collect", "solution": true}
 def collect(expert, cov, n_labels: int, seed: int, rng: np.random.Generator) -> Demos:
     """Exactly n_labels steps of noisy demonstrations (at most DEMO_STEPS each) with clean labels."""
     ### BEGIN SOLUTION
@@ -217,7 +217,7 @@ def collect(expert, cov, n_labels: int, seed: int, rng: np.random.Generator) -> 
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_collect_labels_and_quota", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_collect_labels_and_quota", "points": 2}
 def check_demos(d, n, seed, what):
     checks.assert_shape(d.obs, (n, 4), name=f"{what}: obs")
     checks.assert_shape(d.label, (n, 1), name=f"{what}: label")
@@ -246,7 +246,7 @@ d = checks.quietly(collect, EXPERT, np.array([[9.0]]), 149, 61, np.random.defaul
 check_demos(d, 149, 61, "hidden: collect(sigma = 3, 149 labels)")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_collect_noise", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_collect_noise", "points": 1}
 # Where the executed action was not clipped, act - label is the injected noise: N(0, cov).
 for cov, n, s in ((np.array([[0.04]]), 1000, 100),):
     d = checks.quietly(collect, EXPERT, cov, n, s, np.random.default_rng(3))
@@ -274,7 +274,7 @@ assert_noise((d.act - d.label)[inside].astype(np.float64), np.array([[0.0225]]),
 # `ValueError` if `alpha` is given and is not a positive finite number, or if it is given and the
 # trace is 0 (nothing to rescale). Return `(act_dim, act_dim)` float64.
 
-# %% nbgrader={"grade": false, "grade_id": "estimate_cov", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "estimate_cov", "solution": true}
 def estimate_cov(policy, obs, labels, alpha=None, diagonal: bool = False) -> np.ndarray:
     """Second moment of labels - policy(obs) (obs (N, obs_dim), labels (N, act_dim)) -> (act_dim, act_dim)."""
     ### BEGIN SOLUTION
@@ -293,7 +293,7 @@ def estimate_cov(policy, obs, labels, alpha=None, diagonal: bool = False) -> np.
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_estimate_cov", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_estimate_cov", "points": 2}
 def reference(r, alpha=None, diagonal=False):
     """The tests' own closed form, entry by entry: S_ij = sum_n r_ni r_nj / N."""
     N, d = r.shape
@@ -340,7 +340,7 @@ checks.assert_close(checks.quietly(estimate_cov, p, obs, np.full((9, 1), 0.3)), 
 # All noise comes from the one generator `rng`, in round order. Return a `DartResult`; its `policy`
 # is the learner after the last round.
 
-# %% nbgrader={"grade": false, "grade_id": "dart_result", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "dart_result", "locked": true}
 class DartResult(NamedTuple):
     policy: Callable  # the learner after the last round, policies[-1]
     policies: list  # the learner after each round
@@ -349,7 +349,7 @@ class DartResult(NamedTuple):
     n_labels: int  # labels in all rounds
 
 
-# %% nbgrader={"grade": false, "grade_id": "dart", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "dart", "solution": true}
 def dart(expert, round_labels, first_cov, seed: int, rng: np.random.Generator, alpha=None) -> DartResult:
     """The DART loop (see above)."""
     ### BEGIN SOLUTION
@@ -366,7 +366,7 @@ def dart(expert, round_labels, first_cov, seed: int, rng: np.random.Generator, a
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_dart_loop", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dart_loop", "points": 2}
 def check_loop(res, round_labels, first_cov, seed, alpha, what):
     assert len(res.rounds) == len(round_labels) == len(res.covs) == len(res.policies), \
         f"{what}: one Demos, one cov and one policy per round ({len(round_labels)} rounds)"
@@ -410,7 +410,7 @@ check_loop(res, (77, 50, 23, 40), [[1.0]], 9000, None, "hidden: four rounds")
 # expert's clean labels at held-out states (the states of noisy demonstrations it never saw),
 # where behavior cloning's diluted gain errs far more.
 
-# %% nbgrader={"grade": true, "grade_id": "test_dart_balances", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dart_balances", "points": 2}
 res = checks.quietly(dart, EXPERT, (250, 250, 250, 250), np.array([[1.0]]), 30_000, np.random.default_rng(4),
                      alpha=1.0)
 held = checks.quietly(collect, EXPERT, np.array([[1.0]]), 1000, 60_000, np.random.default_rng(5))

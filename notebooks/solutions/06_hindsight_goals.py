@@ -26,7 +26,7 @@
 # course folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
 # course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import contextlib
 import io
 import math
@@ -120,7 +120,7 @@ def quietly(fn, *args, **kwargs):
 # random number from `rng`; `rng.choice(n, size=m, replace=False)` draws `m` distinct integers of
 # `range(n)` uniformly.
 
-# %% nbgrader={"grade": false, "grade_id": "relabel", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "relabel", "solution": true}
 def relabel(trajectories, strategy: str, *, k: int = 1, rng: np.random.Generator,
             horizon: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Hindsight pairs from trajectories without goal labels.
@@ -170,7 +170,7 @@ def relabel(trajectories, strategy: str, *, k: int = 1, rng: np.random.Generator
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_relabel_final_and_layout", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_relabel_final_and_layout", "points": 2}
 toy = toy_trajectory(3, code=7)
 x, act = relabel([toy], "final", rng=np.random.default_rng(0))
 checks.assert_shape(x, (3, 9), name="relabel final inputs (one row per step, 9 columns)")
@@ -193,7 +193,7 @@ want = sorted((j, t, j, len(tr), len(tr) - t) for j, tr in enumerate(trajs) for 
 assert sorted(map(tuple, pairs)) == want, "'final': one pair per step with t' = T of the same trajectory, k ignored"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_relabel_future_and_episode_semantics", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_relabel_future_and_episode_semantics", "points": 3}
 toy = toy_trajectory(4, code=5)
 # k at least the number of candidates: no randomness left, the pairs are exactly the valid ones
 x, act = relabel([toy], "future", k=10, rng=np.random.default_rng(0))
@@ -242,7 +242,7 @@ for strategy in ("future", "episode"):
                 assert np.all((mine[:, 3] >= 0) & (mine[:, 3] <= T))
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_relabel_draws_uniformly_from_rng", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_relabel_draws_uniformly_from_rng", "points": 2}
 def goal_counts(T, strategy, k, n_rep, gen):
     """counts[t, t']: how often step t got goal t' in n_rep calls on a toy trajectory (read from
     the toy encoding: column 1 of a row is t, column 5 is t')."""
@@ -299,7 +299,7 @@ assert_uniform(goal_counts(T, "future", k, n, gen), lambda t, tg: min(k, T - t) 
 assert_uniform(goal_counts(T, "episode", k, n, gen), lambda t, tg: k / (T + 1), n, "'episode'")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_relabel_input_errors", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_relabel_input_errors", "points": 1}
 def assert_raises(kind, kwargs):
     try:
         relabel([toy_trajectory(2, code=1)], **{"k": 1, "rng": np.random.default_rng(0), **kwargs})
@@ -336,7 +336,7 @@ for bad, kind in ((dict(strategy="Future"), ValueError), (dict(strategy="episode
 #
 # Implement the general formula for all three strategies and any $k$.
 
-# %% nbgrader={"grade": false, "grade_id": "horizon_pmf", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "horizon_pmf", "solution": true}
 def horizon_pmf(T: int, strategy: str, k: int = 1) -> np.ndarray:
     """P(h) of the remaining horizon h = t' - t of relabeled pairs from one trajectory of T steps.
 
@@ -364,7 +364,7 @@ def horizon_pmf(T: int, strategy: str, k: int = 1) -> np.ndarray:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_horizon_pmf_closed_forms", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_horizon_pmf_closed_forms", "points": 2}
 def harmonic(n):
     return sum(Fraction(1, m) for m in range(1, n + 1))
 
@@ -392,7 +392,7 @@ for T in (1, 2, 7, 31):
                         atol=1e-15, name=f"final, T = {T} (k ignored)")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_horizon_pmf_enumeration", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_horizon_pmf_enumeration", "points": 2}
 def enumerated_pmf(T, strategy, k):
     """Exact P(h) by enumerating every step and every candidate goal with its inclusion probability."""
     mass, total = {}, Fraction(0)
@@ -422,7 +422,7 @@ for T, strategy, k in ((11, "future", 3), (8, "episode", 20), (3, "future", 7), 
 # Below are 100 episodes of play (40,000 steps) and, for the tests, 30 held-out episodes that also
 # record the player's own noise-free action (`label`) at every visited state.
 
-# %% nbgrader={"grade": false, "grade_id": "play_data", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "play_data", "locked": true}
 PLAY = play(100, seed=0)
 HELD_OUT = play(30, seed=99, labels=True)
 print(f"{len(PLAY)} play episodes, {sum(len(t) for t in PLAY)} steps; the first: {PLAY[0]}")
@@ -453,7 +453,7 @@ print(f"{len(PLAY)} play episodes, {sum(len(t) for t in PLAY)} steps; the first:
 # - uses the horizon (its action depends on $h$), pushes towards a goal 1 m away from a standing
 #   start, and stays put at rest on its goal.
 
-# %% nbgrader={"grade": false, "grade_id": "train_goal_conditioned", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "train_goal_conditioned", "solution": true}
 def train_goal_conditioned(trajectories, *, seed: int, steps: int = 1000) -> nn.Module:
     """A goal-conditioned policy fit to hindsight pairs of ``trajectories``.
 
@@ -486,7 +486,7 @@ def train_goal_conditioned(trajectories, *, seed: int, steps: int = 1000) -> nn.
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_seed_and_steps", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_seed_and_steps", "points": 1}
 def act_of(model, x):
     with torch.no_grad():
         out = model(torch.as_tensor(x, dtype=torch.float32))
@@ -506,7 +506,7 @@ checks.assert_close(first, runs[3, 20], rtol=0, atol=0, name="the same seed twic
 assert not np.allclose(runs[3, 20], runs[4, 20]), "seed=3 and seed=4 gave the same policy: use seed"
 assert not np.allclose(runs[3, 20], runs[3, 40]), "steps=20 and steps=40 gave the same policy: train for `steps` steps"
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_reaches_goals", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_reaches_goals", "points": 3}
 start = time.process_time()
 policy = quietly(train_goal_conditioned, PLAY, seed=0)
 cpu = time.process_time() - start
@@ -528,7 +528,7 @@ assert result_b.success_rate >= 0.8, (
     f"trained on other play, the policy reached {100 * result_b.success_rate:.0f}% of other goals, needs >= 80%")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_learned_the_play", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_goal_conditioned_learned_the_play", "points": 2}
 # near-future pairs of the held-out play, labelled with the player's noise-free actions; relabeled
 # here by enumeration (every step t with every t' = t + 1, ..., t + 20), independent of your relabel
 rows, labels = [], []

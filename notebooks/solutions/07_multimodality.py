@@ -29,7 +29,7 @@
 # terminal in the course folder, or use the cell at the very end (in JupyterLab's terminal plain
 # `python` may not be the course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import math
 import time
 import warnings
@@ -111,7 +111,7 @@ def sampling_policy(model, temperature):
 # towards the components that explain the data. The tests check your autograd gradients against
 # these closed forms.
 
-# %% nbgrader={"grade": false, "grade_id": "mdn_nll", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "mdn_nll", "solution": true}
 def mdn_nll(logits: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     """Negative log-likelihood of ``act`` under a mixture of K diagonal Gaussians, per sample.
 
@@ -134,7 +134,7 @@ def mdn_nll(logits: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor, act
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_matches_torch_distributions", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_matches_torch_distributions", "points": 2}
 gen = torch.Generator().manual_seed(0)
 B, K, D = 6, 3, 2
 logits, mean = 2 * torch.randn(B, K, generator=gen), torch.randn(B, K, D, generator=gen)
@@ -157,7 +157,7 @@ for seed, (B, K, D) in [(11, (5, 1, 1)), (12, (9, 7, 3)), (13, (64, 2, 2)), (14,
                         name=f"mdn_nll with B={B}, K={K}, D={D}")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_extreme_inputs", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_extreme_inputs", "points": 2}
 # log_std at -10 and +10, actions up to 1000 away from every mean, in float32: the true NLL is
 # a large but ordinary number, and so are its gradients. Then log_std at -50 and +50.
 log_std = torch.tensor([[[-10.0, -10.0], [10.0, 10.0]], [[-10.0, 10.0], [-10.0, -10.0]], [[10.0, -10.0], [0.0, 0.0]]])
@@ -212,7 +212,7 @@ nll.sum().backward()
 checks.assert_finite(log_std.grad, name="d mdn_nll / d log_std for log_std in [-50, 50]")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_gradient_is_weights_minus_responsibilities", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_nll_gradient_is_weights_minus_responsibilities", "points": 2}
 # The closed form you derived: d(-log pi) / d logits_k = w_k - r_k.
 gen = torch.Generator().manual_seed(1)
 logits = torch.randn(8, 3, generator=gen).requires_grad_()
@@ -269,7 +269,7 @@ checks.assert_close(mean.grad, want, rtol=1e-4, atol=1e-6, name="d mdn_nll / d m
 # state must give the same samples (no `np.random.*` module functions, no torch global seed).
 # The inputs may be torch tensors (as a network returns them) or numpy arrays.
 
-# %% nbgrader={"grade": false, "grade_id": "mdn_sample", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "mdn_sample", "solution": true}
 def mdn_sample(logits, mean, log_std, *, temperature: float = 1.0, rng: np.random.Generator) -> np.ndarray:
     """Draw one action per row from the mixture at temperature ``temperature``.
 
@@ -299,7 +299,7 @@ def mdn_sample(logits, mean, log_std, *, temperature: float = 1.0, rng: np.rando
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_shapes_and_reproducibility", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_shapes_and_reproducibility", "points": 1}
 logits, mean, log_std = torch.zeros(4, 3), torch.randn(4, 3, 2), torch.zeros(4, 3, 2)
 a = mdn_sample(logits, mean, log_std, temperature=1.0, rng=np.random.default_rng(0))
 checks.assert_shape(a, (4, 2), name="mdn_sample (one action per row)")
@@ -327,7 +327,7 @@ for seed, (B, K, D) in [(41, (1, 1, 1)), (42, (7, 5, 3))]:
                         name="mdn_sample twice from the same rng state")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_statistics_at_temperature_one", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_statistics_at_temperature_one", "points": 2}
 # Well-separated components in 2-D (each sample belongs to the component whose mean is nearest):
 # the component frequencies must pass a chi-square test against softmax(logits), and each
 # component's samples must have its mean and its standard deviations (5-sigma tolerances).
@@ -387,7 +387,7 @@ for r, want in ((0, w0), (1, 1 - w0)):
         f"rows {r} mod 2: {100 * frac:.1f}% from component 0, expected {100 * want:.1f}%: use each row's own logits")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_temperature", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_sample_temperature", "points": 2}
 # tau = 0.5 and tau = 2: frequencies proportional to w^(1/tau), spreads sqrt(tau) * sigma, means unchanged.
 check_sampling([0.5, 0.3, 0.2], centres, stds, 0.5, 20_000, seed=4, label="tau = 0.5")
 check_sampling([0.5, 0.3, 0.2], centres, stds, 2.0, 20_000, seed=5, label="tau = 2")
@@ -416,7 +416,7 @@ check_sampling([0.7, 0.3], np.array([[-5.0], [5.0]]), np.array([[0.5], [1.0]]), 
 # $\sigma \to 0$. The components must differ at initialisation, as `nn.Linear`'s random
 # initialisation makes them: identical components receive identical gradients and stay identical.
 
-# %% nbgrader={"grade": false, "grade_id": "mdn_head", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "mdn_head", "solution": true}
 class MDNHead(nn.Module):
     """Features (B, in_dim) -> a mixture of ``n_components`` diagonal Gaussians over (act_dim,) actions.
 
@@ -444,7 +444,7 @@ class MDNHead(nn.Module):
         ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_head_shapes_and_bounds", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_head_shapes_and_bounds", "points": 1}
 torch.manual_seed(0)
 head = MDNHead(in_dim=8, act_dim=2, n_components=3)
 h = torch.randn(5, 8, generator=torch.Generator().manual_seed(7))
@@ -479,7 +479,7 @@ for (B, d_in, D, Kh) in [(1, 3, 1, 1), (7, 16, 3, 5)]:
         "log_std must respect log_std_min=-3 and log_std_max=1"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mdn_head_learns_a_mixture", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mdn_head_learns_a_mixture", "points": 2}
 # Fit the head alone, with a float64 likelihood of the tests' own (not your mdn_nll), to actions
 # drawn from 0.7 N((1, -1), 0.05^2) + 0.3 N((-1, 1), 0.3^2), whatever the features. It must find
 # both components: their weights, means and (different) spreads.
@@ -547,7 +547,7 @@ checks.assert_close(sd, [[0.2, 0.2], [0.05, 0.05]], rtol=0.3, atol=0, name="lear
 # draws its initial weights from torch's global generator, so seed it (`torch.manual_seed(seed)`)
 # before you build the head.
 
-# %% nbgrader={"grade": false, "grade_id": "demos", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "demos", "locked": true}
 demos = rollout(ENV, EXPERT, 100, seed=0, expert=EXPERT)
 print(f"{len(demos)} demonstrations, {sum(len(t) for t in demos)} labels, "
       f"{100 * np.mean([passing_side(t) == 1 for t in demos]):.0f}% going left")
@@ -576,7 +576,7 @@ def mass_near(model, starts, radius=0.2, n=400, seed=0):
     return np.stack([(np.linalg.norm(a - t, axis=-1) < radius).mean(0) for t in targets], -1)
 
 
-# %% nbgrader={"grade": false, "grade_id": "train_mdn_policy", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "train_mdn_policy", "solution": true}
 def train_mdn_policy(demos: list, *, seed: int) -> nn.Module:
     """Behavior cloning with an MDN policy on CartNavObstacle-v0 demonstrations.
 
@@ -601,7 +601,7 @@ def train_mdn_policy(demos: list, *, seed: int) -> nn.Module:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_mdn_policy_learned_both_ways", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_mdn_policy_learned_both_ways", "points": 3}
 start_cpu = time.process_time()
 policy = train_mdn_policy(demos, seed=0)
 cpu = time.process_time() - start_cpu
@@ -635,7 +635,7 @@ assert min(mass[0], mass[2]) > 0.1 and mass[1] < 0.05, \
     f"on other demonstrations: probability near the left way / their average / the right way {mass.round(2)}"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_train_mdn_policy_gets_round", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_train_mdn_policy_gets_round", "points": 3}
 trajs = rollout(ENV, sampling_policy(policy, 0.5), 100, seed=200_000)
 result = summarize(trajs)
 print("MDN policy sampled at tau = 0.5:", result, "|", switch_summary(trajs))

@@ -40,7 +40,7 @@
 # folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
 # course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import dataclasses
 import math
 import warnings
@@ -120,7 +120,7 @@ noisy = M.random_mdp(3, 2, horizon=3, rng=np.random.default_rng(8))
 # $m = \max_a Q_a$ (then every exponent is $\le 0$). The tests use rewards anywhere in
 # $[-1000, 1000]$ and turn warnings into errors.
 
-# %% nbgrader={"grade": false, "grade_id": "soft_value_iteration", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "soft_value_iteration", "solution": true}
 def soft_value_iteration(mdp, reward):
     """Soft (maximum-entropy) value iteration over the finite horizon T = mdp.horizon.
 
@@ -156,7 +156,7 @@ Q, V, policy = soft_value_iteration(grid, grid.phi @ np.array([2.0, -1.0, 0.5]))
 print("V_0 =", np.round(V[0], 3))
 print("pi_0(. | start) =", np.round(policy[0, grid.grid.state(1, 0)], 3), "(up, right, down, left)")
 
-# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_shapes_and_recursion", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_shapes_and_recursion", "points": 2}
 # Shapes, float64, V_T = 0, policy rows sum to 1; a state reward (S,) is the (S, A) reward with
 # equal columns; V[t] is the value with T - t steps to go; the recursion holds.
 rng = np.random.default_rng(0)
@@ -191,7 +191,7 @@ assert_close(_V[:7], np.logaddexp.reduce(_Q, axis=2), rtol=1e-12, name="hidden: 
 assert_close(_pi, np.exp(_Q - _V[:7, :, None]), rtol=1e-12, atol=1e-15, name="hidden: policy = exp(Q - V)")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_deterministic_enumeration", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_deterministic_enumeration", "points": 3}
 # Deterministic dynamics: V_0(s0) = log sum over every action sequence from s0 of exp R(xi), and
 # the policy gives each trajectory the probability exp(R(xi)) / Z(s0). Every trajectory of the
 # tiny grid is enumerated: 7 start states x 4^3 action sequences.
@@ -224,7 +224,7 @@ _logZ = np.array([np.logaddexp.reduce(_R[_s[:, 0] == s0]) for s0 in range(_g.n_s
 assert_close(_V[0], _logZ, rtol=1e-10, name="hidden: grid, horizon 4, V_0 = log Z")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_maximises_entropy_regularised_return", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_maximises_entropy_regularised_return", "points": 2}
 # Stochastic dynamics: the policy maximises J(pi) = E[sum_t r(s_t, a_t) - log pi_t(a_t | s_t)],
 # and the maximum is p0 . V_0. J is computed exactly by enumerating all 3^4 * 2^3 = 648 sequences.
 rng = np.random.default_rng(2)
@@ -267,7 +267,7 @@ for _i in range(60):
     assert entropy_regularised_return(_mdp, _r_sa, _other) <= _best + 1e-12, "hidden: a policy beats the soft one"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_extreme_rewards", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_soft_value_iteration_extreme_rewards", "points": 2}
 # Rewards of +-1000: finite, no warnings (warnings are errors here), still exact.
 rng = np.random.default_rng(3)
 mdp = M.random_mdp(5, 3, horizon=6, rng=rng)
@@ -328,7 +328,7 @@ assert_close(_V[0], [np.logaddexp.reduce(_R[_s[:, 0] == s0]) for s0 in range(3)]
 # that replaces `mdp.p0` when given. Hint: `np.einsum("s,sa,sap->p", D_t, pi_t, mdp.P)` is one
 # step.
 
-# %% nbgrader={"grade": false, "grade_id": "state_visitation", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "state_visitation", "solution": true}
 def state_visitation(mdp, policy, p0=None):
     """Expected state visitation D[t, s] = p(s_t = s) for t = 0 .. T-1 (s_T is not included).
 
@@ -352,7 +352,7 @@ def state_visitation(mdp, policy, p0=None):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_invariants", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_invariants", "points": 2}
 # Shape (T, S), float64, D[0] = p0, rows sum to 1, total T; a stationary policy is the same
 # policy at every step; p0= replaces mdp.p0, and D is linear in it.
 rng = np.random.default_rng(4)
@@ -387,7 +387,7 @@ _one = M.random_mdp(3, 2, horizon=1, rng=_rng)
 assert_shape(state_visitation(_one, M.uniform_policy(_one)), (1, 3), name="hidden: horizon 1")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_enumeration", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_enumeration", "points": 2}
 # Against brute force: D_t(s) = sum over every sequence xi of p(xi) [s_t = s], for a time-indexed
 # policy on a stochastic MDP (648 sequences).
 rng = np.random.default_rng(5)
@@ -412,7 +412,7 @@ assert_close(state_visitation(_mdp, _pis), np.stack([np.bincount(_s[:, t], _p, m
              rtol=1e-10, atol=1e-14, name="hidden: enumeration, stationary policy")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_closed_form", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_state_visitation_closed_form", "points": 1}
 # A chain without slip, starting in state 0, always moving right: s_t = min(t, S - 1).
 chain = M.chain(4, horizon=6)
 right = np.tile([0.0, 1.0], (4, 1))  # (S, A): always RIGHT
@@ -453,7 +453,7 @@ assert_close(state_visitation(chain, _left_then_right, p0=np.eye(4)[2]), np.eye(
 # Requirements: the mean over demonstrations (not the sum); $s_T$ has no feature count; finite and
 # silent for rewards up to $\pm 1000$. Use your two functions above.
 
-# %% nbgrader={"grade": false, "grade_id": "maxent_gradient", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "maxent_gradient", "solution": true}
 def maxent_gradient(mdp, theta, demo_states):
     """Gradient of the MaxEnt IRL log-likelihood of the demonstrations, for r(s) = phi(s) . theta.
 
@@ -478,7 +478,7 @@ def maxent_gradient(mdp, theta, demo_states):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_finite_differences", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_finite_differences", "points": 3}
 # Deterministic grid: central finite differences of the mean log-likelihood of 12 demonstrations,
 # computed by enumeration (log p(xi) = log p0(s0) + R(xi) - log Z(s0), no soft VI needed). The
 # demonstrations start in several states, unlike grid.p0 (which starts in "S" only).
@@ -528,7 +528,7 @@ for _theta in (np.array([1.0, -2.0, 0.5, 0.3]), np.array([-0.5, 0.0, 3.0, -1.0])
     assert_close(maxent_gradient(_g, _theta, _ds), _fd, rtol=1e-6, atol=1e-7, name="hidden: finite differences")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_feature_counts", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_feature_counts", "points": 2}
 # The same gradient in closed form, by enumeration: expert counts minus sum over start states of
 # p_hat(s0) E[F | s0] under p(xi | s0) = exp(R) / Z. With one-hot features (one per state, so the
 # features of every state sum to 1) the gradient's entries sum to T - T = 0: a constant added to
@@ -566,7 +566,7 @@ assert_close(maxent_gradient(grid, _theta, demo_states),
              name="hidden: closed form at another theta")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_stochastic", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_stochastic", "points": 2}
 # A stochastic MDP (4 states, 2 actions, 3 features, horizon 4). (a) Demonstrations sampled from
 # the soft-optimal policy of theta0 itself match its feature counts: the gradient at theta0 is 0
 # up to sampling noise (tolerance 5 standard errors). (b) It is the gradient of
@@ -631,7 +631,7 @@ _fd = np.array([(_obj(_th + 1e-5 * e, _few) - _obj(_th - 1e-5 * e, _few)) / 2e-5
 assert_close(maxent_gradient(_mdp, _th, _few), _fd, rtol=1e-6, atol=1e-7, name="hidden: finite differences, stochastic")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_extreme_rewards", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_maxent_gradient_extreme_rewards", "points": 1}
 # Rewards up to +-1000 (theta large): finite, no warnings, and still the enumeration's answer.
 theta = np.array([300.0, -400.0, 250.0])  # rewards from -400 to +250 per step on the grid
 with warnings.catch_warnings():

@@ -24,8 +24,6 @@ import json
 import os
 import resource
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -36,6 +34,7 @@ from pathlib import Path
 import nbformat
 import pytest
 from conftest import ASSIGNMENTS, CHROMIUM, LECTURES, ROOT, browser_missing, outputs_of, read_nb
+from lab_server import LabServer
 
 from il_course.grading import fill_answers
 
@@ -55,12 +54,6 @@ def _skip_or_fail(why: str):
     if os.environ.get("IL_COURSE_REQUIRE_BROWSER") == "1":
         pytest.fail(f"IL_COURSE_REQUIRE_BROWSER=1 but the browser tests cannot run: {why}")
     pytest.skip(why)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _get(url: str, timeout: float = 5):
@@ -90,36 +83,14 @@ def course(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def lab(course):
-    """`make lab` on a free port, headless; its URL. Stopped (with its kernels) whatever happens."""
-    port, venv = _free_port(), Path(sys.executable).parent.parent
+    """`make lab` on a free port, headless; its URL. Stopped (with its kernels) whatever happens, a SIGTERM'd
+    or killed pytest included (tests/lab_server.py)."""
     state = course.parent / "jupyter-state"  # workspaces and settings of this run only
-    args = (f"--no-browser --port={port} --ServerApp.ip=127.0.0.1 --IdentityProvider.token={TOKEN} "
-            f"--LabApp.expose_app_in_browser=True --LabApp.workspaces_dir={state}/workspaces "
+    args = (f"--LabApp.expose_app_in_browser=True --LabApp.workspaces_dir={state}/workspaces "
             f"--LabApp.user_settings_dir={state}/settings")
-    log = open(course.parent / "lab.log", "w")
-    proc = subprocess.Popen(["make", "lab", f"VENV={venv}", "-o", f"{venv}/.installed", f"LAB_ARGS={args}"],
-                            cwd=course, start_new_session=True, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + SERVER_START_S
-        while True:
-            try:
-                if _get(f"{base}/api/status?token={TOKEN}")[0] == 200:
-                    break
-            except OSError:
-                pass
-            assert proc.poll() is None, f"make lab exited:\n{(course.parent / 'lab.log').read_text()[-3000:]}"
-            assert time.monotonic() < deadline, f"JupyterLab did not answer within {SERVER_START_S} s"
-            time.sleep(0.5)
-        yield base
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=30)
-        log.close()
+    with LabServer("lab", course, TOKEN, course.parent / "lab.log", args=args) as server:
+        server.wait_ready(SERVER_START_S)
+        yield server.base
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""`make lab` serves the course: lectures listed, nbgrader's JupyterLab extension loaded."""
+"""`make lab` serves the course: lectures listed, nbgrader's JupyterLab extension loaded; `make lab-instructor`
+edits sources as notebooks; and a test's server never outlives the test run (tests/lab_server.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -14,14 +14,9 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import lab_server
 import pytest
 from conftest import ROOT
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _get(url: str):
@@ -29,25 +24,39 @@ def _get(url: str):
         return response.status, response.read()
 
 
+def _serve_in_child(target: str, cwd: Path, token: str, log: Path):
+    """``make <target>`` started through tests/lab_server.py in a child process (as a test's fixture starts
+    it); (the child, the server's process group, its port) once it answers."""
+    child = subprocess.Popen([sys.executable, str(Path(__file__).with_name("lab_server.py")), target, str(cwd),
+                              token, str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = child.stdout.readline()  # the child gives up after lab_server's own time limit
+    if not line:
+        child.wait(timeout=60)
+        pytest.fail(f"make {target} did not start:\n{child.stderr.read()[-3000:]}")
+    pgid, port = map(int, line.split())
+    return child, pgid, port
+
+
+def _end_child(child: subprocess.Popen, sig: int, pgid: int, port: int):
+    """Signal the child as a CI runner or a user would stop pytest; the server must not outlive it."""
+    if child.poll() is None:
+        os.kill(child.pid, sig)
+    child.wait(timeout=90)
+    deadline = time.monotonic() + 60
+    while (lab_server.port_open(port) or lab_server.group_alive(pgid)) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not lab_server.port_open(port), f"after {signal.Signals(sig).name} the server still answers on {port}"
+    assert not lab_server.group_alive(pgid), f"after {signal.Signals(sig).name} the server's processes live on"
+
+
 @pytest.mark.slow
-def test_make_lab_serves_the_course():
-    port, token = _free_port(), "il-course-test"
-    args = f"--no-browser --port={port} --ServerApp.ip=127.0.0.1 --IdentityProvider.token={token}"
-    proc = subprocess.Popen(["make", "lab", f"LAB_ARGS={args}"], cwd=ROOT, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def test_make_lab_serves_the_course(tmp_path):
+    """The student's `make lab` (in the checkout); and a server started the way the tests start theirs
+    (tests/lab_server.py) is gone, port closed, when the process that started it is SIGTERM'd."""
+    token = "il-course-test"
+    child, pgid, port = _serve_in_child("lab", ROOT, token, tmp_path / "lab.log")
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 90
-        while True:
-            try:
-                status, _ = _get(f"{base}/api/status?token={token}")
-                if status == 200:
-                    break
-            except OSError:
-                pass
-            assert proc.poll() is None, f"make lab exited:\n{proc.stdout.read()[-3000:]}"
-            assert time.monotonic() < deadline, "JupyterLab did not answer within 90 s"
-            time.sleep(0.5)
         status, _ = _get(f"{base}/lab?token={token}")
         assert status == 200
         _, body = _get(f"{base}/api/contents/lectures?token={token}")
@@ -70,29 +79,7 @@ def test_make_lab_serves_the_course():
             assert status == 404, f"/{handler} answers {status} in the student's JupyterLab"
         assert (ROOT / "work").is_dir()  # make lab made the copies of the exercises
     finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
-
-
-def _serve(target: str, cwd, port: int, token: str) -> subprocess.Popen:
-    venv = Path(sys.executable).parent.parent  # this environment, never rebuilt from the copy
-    args = f"--no-browser --port={port} --ServerApp.ip=127.0.0.1 --IdentityProvider.token={token}"
-    return subprocess.Popen(["make", target, f"VENV={venv}", "-o", f"{venv}/.installed", f"LAB_ARGS={args}"],
-                            cwd=cwd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
-
-
-def _wait(proc, base: str, token: str, seconds: float = 90):
-    deadline = time.monotonic() + seconds
-    while True:
-        try:
-            if _get(f"{base}/api/status?token={token}")[0] == 200:
-                return
-        except OSError:
-            pass
-        assert proc.poll() is None, f"the server exited:\n{proc.stdout.read()[-3000:]}"
-        assert time.monotonic() < deadline, f"JupyterLab did not answer within {seconds} s"
-        time.sleep(0.5)
+        _end_child(child, signal.SIGTERM, pgid, port)
 
 
 def _send(url: str, model: dict, method: str = "PUT"):
@@ -106,7 +93,8 @@ def _send(url: str, model: dict, method: str = "PUT"):
 def test_make_lab_instructor_edits_a_source_as_a_notebook(tmp_path):
     """`make lab-instructor`: formgrader served, and a notebook source opened as a notebook through jupytext
     (what *Open With > Notebook* does) and saved back: unchanged, it is the same script to the byte; with a
-    test cell's points changed (what the Create Assignment toolbar does), the script says so, in the short form the sources keep, and builds."""
+    test cell's points changed (what the Create Assignment toolbar does), the script says so, in the short form the
+    sources keep, and builds. The server is gone, port closed, when the process that started it is SIGKILL'd."""
     import nbsource  # tools/ (conftest puts it on the path)
 
     course = tmp_path / "course"
@@ -115,11 +103,10 @@ def test_make_lab_instructor_edits_a_source_as_a_notebook(tmp_path):
         shutil.copy2(ROOT / name, course / name)
     for name in ("jupyter", "notebooks", "solutions", "tools"):
         shutil.copytree(ROOT / name, course / name)
-    port, token = _free_port(), "il-course-test"
-    proc = _serve("lab-instructor", course, port, token)
+    token = "il-course-test"
+    child, pgid, port = _serve_in_child("lab-instructor", course, token, tmp_path / "lab.log")
     base = f"http://127.0.0.1:{port}"
     try:
-        _wait(proc, base, token)
         # (/formgrader redirects here, dropping the token from the URL)
         status, page = _get(f"{base}/formgrader/manage_assignments?token={token}")
         assert status == 200 and b"Manage Assignments" in page, page[:2000]
@@ -145,7 +132,5 @@ def test_make_lab_instructor_edits_a_source_as_a_notebook(tmp_path):
         built = nbsource.parse(text, rel)
         (edited,) = [c for c in built.cells if c.metadata.get("nbgrader", {}).get("grade_id") == meta["grade_id"]]
         assert edited.metadata["nbgrader"]["points"] == meta["points"]
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
+    finally:  # no handler survives SIGKILL: lab_server's watchdog stops the server then
+        _end_child(child, signal.SIGKILL, pgid, port)

@@ -3,7 +3,8 @@
 ``python -m il_course student-dist --out dist/student`` (``make student-dist``) copies the
 lectures, the released exercises, the ``il_course`` package, ``environment.txt`` and
 ``pyproject.toml``, ``nbgrader_config.py`` (the grade command needs it) and the student README,
-Makefile and CI workflow (``.github/workflows/grade.yml``, docs/student_ci.md) from ``student/``.
+Makefile, .gitignore and CI workflow (``.github/workflows/grade.yml``, docs/student_ci.md) from ``student/``,
+and the student's JupyterLab configuration (``jupyter/student``, ``jupyter/common``).
 It leaves out ``solutions/``, ``notebooks/`` (their sources), ``tests/`` (mutants, equivalents),
 ``tools/``, ``benchmarks/``, ``deploy/`` and ``docs/``, then checks the result: no hidden-test or
 solution marker in any file, and no line of any reference answer.
@@ -39,8 +40,10 @@ def build_student_distribution(course: str | os.PathLike = ".", out: str | os.Pa
             shutil.copy2(src, out / name)
         else:
             raise FileNotFoundError(f"the course has no {name}")
-    for name in ("README.md", "Makefile"):
+    for name in ("README.md", "Makefile", ".gitignore"):
         shutil.copy2(root / "student" / name, out / name)
+    for name in ("student", "common"):  # the student's JupyterLab (make lab): released folders read-only
+        shutil.copytree(root / "jupyter" / name, out / "jupyter" / name, ignore=ignore)
     shutil.copytree(root / "student" / ".github", out / ".github", ignore=ignore)
     leaks = find_leaks(out, root)
     if leaks:

@@ -4,9 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LAB_ARGS ?=
-NB ?= $(wildcard exercises/*/*.ipynb)
+NB ?= $(wildcard work/*.ipynb)
 
-.PHONY: lab venv grade check
+.PHONY: lab venv grade check work
 
 $(STAMP): environment.txt pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
@@ -18,16 +18,26 @@ $(STAMP): environment.txt pyproject.toml
 
 venv: $(STAMP)
 
-lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_ARGS)
+# JupyterLab on your copies in work/ (below); lectures/ and exercises/ are shown read-only (jupyter/student/,
+# il_course/lab.py), so that `git pull` always updates them cleanly. (--allow-root only where make runs as root)
+lab: $(STAMP) work
+	JUPYTER_CONFIG_PATH="$(CURDIR)/jupyter/student:$(CURDIR)/jupyter/common$${JUPYTER_CONFIG_PATH:+:$$JUPYTER_CONFIG_PATH}" \
+	  $(VENV)/bin/jupyter lab --ServerApp.root_dir="$(CURDIR)" $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_ARGS)
 
-# Grade each notebook in NB (default: every exercise) on the visible tests.
-grade: $(STAMP)
+# Your copy of each exercise, work/NN_topic.ipynb, made once from exercises/ and never overwritten: answer,
+# check and submit that copy. A new unit's exercise gets its copy at the next `make lab` (or `make work`).
+work:
+	@mkdir -p work
+	@for nb in exercises/*/*.ipynb; do [ -e "$$nb" ] || continue; copy="work/$$(basename "$$nb")"; \
+	  [ -e "$$copy" ] || { cp "$$nb" "$$copy" && echo "new exercise: $$copy (your copy of $$nb)"; }; done
+
+# Grade each notebook in NB (default: your copy of every exercise, work/*.ipynb) on the visible tests.
+grade: $(STAMP) work
 	@status=0; for nb in $(NB); do \
 	  PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m il_course grade "$$nb" || status=1; echo; \
 	done; exit $$status
 
-# One notebook, as the exercises' text says: make check NB=exercises/NN_topic/NN_topic.ipynb
+# One notebook, as the exercises' text says: make check NB=work/NN_topic.ipynb
 check: $(STAMP)
 	@[ -n "$(NB)" ] || { echo "usage: make check NB=path/to/notebook.ipynb"; exit 2; }
 	PATH="$(abspath $(VENV))/bin:$$PATH" $(PY) -m il_course grade "$(NB)"

@@ -19,8 +19,8 @@ from il_course.grading import answer_cells, fill_answers, solution_answer
 
 def make(folder: Path, *targets: str) -> subprocess.CompletedProcess:
     venv = Path(sys.executable).parent.parent
-    return subprocess.run(["make", *targets, f"VENV={venv}", "-o", f"{venv}/.installed"], cwd=folder,
-                          capture_output=True, text=True)
+    return subprocess.run(["make", "--no-print-directory", *targets, f"VENV={venv}", "-o", f"{venv}/.installed"],
+                          cwd=folder, capture_output=True, text=True)
 
 
 def test_distribution_ships_nothing_secret(tmp_path):
@@ -28,7 +28,10 @@ def test_distribution_ships_nothing_secret(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     dist = tmp_path / "student"
     assert {p.name for p in dist.iterdir()} >= {"lectures", "exercises", "il_course", "environment.txt",
-                                               "README.md", "Makefile", "nbgrader_config.py"}
+                                               "README.md", "Makefile", "nbgrader_config.py", ".gitignore", "jupyter"}
+    ignored = [ln for ln in (dist / ".gitignore").read_text().splitlines() if ln and not ln.startswith("#")]
+    assert ".venv/" in ignored and not any("work" in ln for ln in ignored), ignored  # answers are committed
+    assert "contents_manager_class" in (dist / "jupyter" / "student" / "jupyter_server_config.json").read_text()
     assert not any((dist / name).exists() for name in ("solutions", "notebooks", "tests", "tools"))
     assert not list(dist.rglob("*.json")) or all("mutants" not in str(p) for p in dist.rglob("*.json"))
     texts = {p: p.read_text() for p in dist.rglob("*") if p.is_file() and p.suffix in (".ipynb", ".py", ".md", "")}
@@ -61,18 +64,32 @@ def test_build_refuses_leaks(tmp_path):
 
 @pytest.mark.slow
 def test_student_grade_command_runs_the_visible_tests(tmp_path):
+    """The student edition's workflow: `make lab` makes the copies in work/ first (its JupyterLab the
+    student's: released folders read-only), a copy is answered and checked with the command the exercise
+    names, `make check NB=work/NN_topic.ipynb`, and the released exercise stays as it was."""
     dist = build_student_distribution(ROOT, tmp_path / "student")
     assignment = ASSIGNMENTS[0]
-    (nb_path,) = (dist / "exercises" / assignment).glob("*.ipynb")
-    solution = read_nb(ROOT / "solutions" / assignment / nb_path.name)
+    (release,) = (dist / "exercises" / assignment).glob("*.ipynb")
+    released = release.read_bytes()
+    planned = make(dist, "-n", "lab").stdout  # (what `make lab` runs, without starting a server)
+    assert "mkdir -p work" in planned and "jupyter/student" in planned and "jupyter lab" in planned, planned
+    made = make(dist, "work")
+    assert made.returncode == 0, made.stdout + made.stderr
+    copies = sorted(p.name for p in (dist / "work").glob("*.ipynb"))
+    assert copies == sorted(p.name for p in (dist / "exercises").glob("*/*.ipynb")), copies
+    assert f"new exercise: work/{release.name}" in made.stdout
+    nb_path = dist / "work" / release.name
+    solution = read_nb(ROOT / "solutions" / assignment / release.name)
     nbformat.write(fill_answers(read_nb(nb_path), solution), nb_path)
+    assert make(dist, "work").stdout == "", "make work touched an existing copy"
 
-    proc = make(dist, "check", f"NB={nb_path}")  # the command the exercise names
+    proc = make(dist, "check", f"NB=work/{release.name}")  # the command the exercise names
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "visible tests only" in proc.stdout
     total = [line for line in proc.stdout.splitlines() if line.startswith("total")][0]
     got, _, full = total.split()[1:4]
     assert got == full and float(full) > 0, proc.stdout
-    result = subprocess.run([sys.executable, "-m", "il_course", "grade", str(nb_path), "--json"], cwd=dist,
+    assert release.read_bytes() == released
+    result = subprocess.run([sys.executable, "-m", "il_course", "grade", f"work/{release.name}", "--json"], cwd=dist,
                             capture_output=True, text=True)
     assert json.loads(result.stdout)["tests"] == "exercises"

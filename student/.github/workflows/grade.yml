@@ -28,7 +28,9 @@ jobs:
         run: |
           mkdir -p grades
           status=0
-          for nb in exercises/*/*.ipynb; do
+          # your copies (work/, made by make lab); a repository without any yet: the exercises as released
+          notebooks=$(ls work/*.ipynb 2>/dev/null || ls exercises/*/*.ipynb)
+          for nb in $notebooks; do
             name=$(basename "$nb" .ipynb)
             .venv/bin/python -m il_course grade "$nb" --json > "grades/$name.json" || status=1
           done

@@ -6,7 +6,8 @@ through Debian's Chromium by playwright's Python package (no browser download).
   the page as the lecture makes. The same lecture runs once more through nbclient at the same time, and
   the two runs give the same outputs: the determinism check of tests/test_notebooks.py, which leaves
   lectures to this file where a browser runs (each lecture still executes twice in the suite, not three
-  times). Saving a lecture is refused: the file on disk is unchanged.
+  times). Saving a lecture is refused: the file on disk is unchanged. The nbclient run also checks every
+  figure as it is drawn (il_course.plotting.palette): x and y labels, colours of the course's palette.
 - An exercise, Validate: failures for the untouched copy in work/, success for the solution.
 - The course home page (tools/course_page.py), built from the lectures as they ran in the browser:
   every link on it is followed.
@@ -239,12 +240,29 @@ def test_the_student_sees_no_errors_and_no_instructor_tools(page, lab):
     assert {"lectures", "exercises", "work"} <= listed, listed
 
 
+NBCLIENT_RUN = """
+import json, sys, nbformat
+from jupyter_client.manager import AsyncKernelManager
+from nbclient import NotebookClient
+nb = nbformat.read(sys.argv[1], 4)
+# every figure checked as it is drawn (il_course.plotting.palette): axis labels, the course's colours
+nb.cells.insert(0, nbformat.v4.new_code_cell("from il_course.plotting.palette import audit_figures; audit_figures();"))
+nb.cells.append(nbformat.v4.new_code_cell("import json; from il_course.plotting.palette import AUDIT; print(json.dumps(AUDIT))"))
+# the kernel's transport encrypted, as make lab has it (jupyter/common): a run that warns is a failure
+km = AsyncKernelManager(kernel_name="python3", transport_encryption="auto")
+NotebookClient(nb, km=km, timeout=300, resources={"metadata": {"path": sys.argv[3]}}).execute(cleanup_kc=True)
+audit = nb.cells.pop().outputs
+nb.cells.pop(0)
+nbformat.write(nb, sys.argv[2])
+with open(sys.argv[2] + ".figures.json", "w") as f:
+    f.write(audit[0]["text"])
+"""
+
+
 def _run_with_nbclient(path: Path, out: Path) -> subprocess.Popen:
-    """The lecture executed through nbclient in another process, at the same time as in the browser."""
-    code = ("import sys, nbformat; from nbclient import NotebookClient; nb = nbformat.read(sys.argv[1], 4); "
-            "NotebookClient(nb, timeout=300, kernel_name='python3', resources={'metadata': {'path': sys.argv[3]}})"
-            ".execute(); nbformat.write(nb, sys.argv[2])")
-    return subprocess.Popen([sys.executable, "-c", code, str(path), str(out), str(path.parent)],
+    """The lecture executed through nbclient in another process, at the same time as in the browser; the
+    problems of its figures (il_course.plotting.palette.figure_problems) in ``out`` + ".figures.json"."""
+    return subprocess.Popen([sys.executable, "-c", NBCLIENT_RUN, str(path), str(out), str(path.parent)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -259,6 +277,10 @@ def _lab_notebook(model: dict) -> nbformat.NotebookNode:
     return nb
 
 
+# lectures whose figures do not pass il_course.plotting.palette's check yet (their units' owners fix them):
+# 06, a bar chart of goals reached without an x label; 07, three bar charts (success, collisions, mode
+# switches) without y labels. The test fails once they pass: then take them off this list.
+FIGURES_OWED = {"lecture_06_hindsight_goals.ipynb", "lecture_07_multimodality.ipynb"}
 EXECUTED: dict[str, nbformat.NotebookNode] = {}  # lectures as they ran in the browser (for the home page)
 
 
@@ -305,6 +327,7 @@ def test_lecture_runs_in_jupyterlab(page, lab, course, path, tmp_path):
         assert (course / rel).read_bytes() == before, f"{rel} was rewritten on disk"
         _, err = nbclient_run.communicate(timeout=RUN_ALL_S)
         assert nbclient_run.returncode == 0, f"{rel} through nbclient:\n{err[-3000:]}"
+        assert not err.strip(), f"{rel} through nbclient wrote to stderr (a warning?):\n{err[-3000:]}"
         children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the nbclient process and its kernel
         nbclient_cpu = (children.ru_utime + children.ru_stime) - (children_before.ru_utime + children_before.ru_stime)
     finally:
@@ -312,6 +335,12 @@ def test_lecture_runs_in_jupyterlab(page, lab, course, path, tmp_path):
             nbclient_run.kill()
             nbclient_run.wait()
     reference = read_nb(tmp_path / path.name)
+    figure_problems = json.loads((tmp_path / f"{path.name}.figures.json").read_text())
+    if path.name in FIGURES_OWED:  # fixed? then take it off the list
+        assert figure_problems, f"{rel}: its figures pass the check now: remove it from FIGURES_OWED"
+    else:
+        assert not figure_problems, f"{rel}: figures without axis labels or in other colours\n" + "\n".join(
+            figure_problems)
     figures = sum("image/png" in o.get("data", {}) for c in reference.cells for o in c.get("outputs", []))
     assert figures > 0, f"{rel} makes no figure"
     assert images.count() == figures, f"{rel}: {images.count()} figures on the page, the lecture makes {figures}"

@@ -6,4 +6,5 @@ from il_course.plotting.actions import *  # noqa: F403
 from il_course.plotting.cart import *  # noqa: F403
 from il_course.plotting.diagrams import *  # noqa: F403
 from il_course.plotting.grid import *  # noqa: F403
+from il_course.plotting.palette import *  # noqa: F403
 from il_course.plotting.tightrope import *  # noqa: F403

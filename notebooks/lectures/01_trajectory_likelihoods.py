@@ -460,7 +460,7 @@ for i, n_demos in enumerate(demo_sizes):
     for draw in range(10):
         s_n, a_n = M.sample_trajectories(world, expert, n_demos, np.random.default_rng([n_demos, draw, 1]))
         results[i, draw] = run(count_policy(s_n, a_n), seed=1000 * i + draw)
-for n_demos, r in zip(demo_sizes, results):
+    r = results[i]  # (printed as each size is done: the whole loop takes a while)
     print(f"BC from {n_demos:3d} demos: success at T-1 {r[:, 0].mean():.3f} "
           f"({r[:, 0].min():.3f} .. {r[:, 0].max():.3f}), "
           f"mean return {r[:, 2].mean():.2f} ({r[:, 2].min():.2f} .. {r[:, 2].max():.2f})")

@@ -246,6 +246,7 @@ datasets = [flatten(rollout(NAV, EXPERT_NAV, n, seed=demo_seed(k), expert=EXPERT
 keys = [(n, k) for n in N_DEMOS for k in SEEDS]
 sweep_keys = [(loss, n, k) for loss in ("mse", "nll") for n, k in keys]
 # all 50 policies trained side by side (each with its own loss), then rolled out side by side
+print(f"training {len(sweep_keys)} policies side by side, then {N_EVAL} held-out episodes each...", flush=True)
 sweep_ensemble = train_ensemble(datasets * 2, [loss for loss, _, _ in sweep_keys], [k for *_, k in sweep_keys])
 sweep_runs = rollout_side_by_side(NAV, sweep_ensemble, N_EVAL, seed=EVAL_SEED, expert=EXPERT_NAV)
 sweep = {key: measure(model, episodes)
@@ -454,6 +455,7 @@ print(f"labels: {sum(map(len, noisy_demos[0]))} per draw; 5x: {sum(map(len, more
 assert sum(map(len, noisy_demos[0])) == 1000 and sum(map(len, more_demos[0])) == 5000
 
 groups = {"clean": clean_demos, "noisy": noisy_demos, "noisy, 5x labels": more_demos}
+print(f"training {len(groups) * len(SEEDS)} cart-pole policies, then {N_POLE_EVAL} episodes each...", flush=True)
 pole_ensemble = train_ensemble([flatten(d) for g in groups.values() for d in g], "nll", [k for _ in groups for k in SEEDS])
 pole_models = pole_ensemble.members()
 bc_pole = {name: pole_models[5 * i: 5 * i + 5] for i, name in enumerate(groups)}

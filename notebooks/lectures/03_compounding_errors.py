@@ -504,6 +504,7 @@ runs = []
 for seed in SEEDS:
     policy, n_labels = train_bc(seed)
     trajs = rollout(RING, policy, N_EVAL, seed=EVAL_SEED, max_steps=H[-1], expert=EXPERT_RING)
+    print(f"BC seed {seed}: trained on {n_labels} labels, {N_EVAL} held-out cars driven", flush=True)
     off = offsets(trajs, H[-1])
     runs.append({
         "policy": policy, "trajs": trajs, "labels": n_labels,

@@ -571,6 +571,7 @@ def run_dagger(task, expert, fit, betas, round_labels, first=None, aggregate=Tru
     """Returns the learners after each round (iterates[i] = pi_hat_{i+2}, trained on rounds 1..i+1) and
     the data of each round (data[i][k] = seed k's (obs, label, state, act) of round i+1)."""
     learners, data, iterates = first, [], []
+    print(f"DAgger, {len(betas)} rounds:", end="", flush=True)  # (a progress line: each round takes a while)
     for i, (beta, quota) in enumerate(zip(betas, round_labels)):
         if beta == 1.0:  # pi_i is the expert: expert demonstrations, from the same seeds BC's come from
             new = []
@@ -586,6 +587,8 @@ def run_dagger(task, expert, fit, betas, round_labels, first=None, aggregate=Tru
         train_sets = [tuple(np.concatenate([r[k][j] for r in rounds]) for j in range(2)) for k in range(K)]
         learners = fit(train_sets, learners if aggregate else None)
         iterates.append(learners)
+        print(f" {i + 1}", end="", flush=True)
+    print(" done")
     return iterates, data
 
 

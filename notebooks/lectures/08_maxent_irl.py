@@ -528,6 +528,7 @@ axes[1].bar(x - 0.2, THETA_TRUE - THETA_TRUE[0], width=0.4, color="0.6", label="
 axes[1].bar(x + 0.2, thetas.mean(axis=0), width=0.4, yerr=thetas.std(axis=0), color="tab:blue", capsize=4,
             label="learned, mean +- std over 5 seeds")
 axes[1].set_xticks(x, FEATURES)
+axes[1].set_xlabel("terrain feature")
 axes[1].set_ylabel("reward per step, relative to plain")
 axes[1].set_title("recovered reward weights (shifted so that plain = 0)")
 axes[1].legend(fontsize=8)

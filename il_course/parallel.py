@@ -1,6 +1,7 @@
 """Parallel autograding: N worker processes share one queue of submissions (``make grade JOBS=N``).
 
-Each worker is a fresh Python process that loads the course's nbgrader configuration once and then
+Each worker is a process of its own (forked from the grading process once that has imported
+nbgrader, see :func:`_context`) that loads the course's nbgrader configuration once and then
 runs nbgrader's own ``Autograde`` converter, the one ``nbgrader autograde`` runs, on one
 (assignment, student) at a time, taken from the queue as soon as it is free: a fast submission (a
 blank) never waits behind a slow one. The queue holds the largest submissions first
@@ -209,7 +210,7 @@ def autograde_parallel(root: str | os.PathLike, tasks: list[Task], *, jobs: int,
         return []
     jobs = min(jobs, len(tasks))
     db_file = sqlite_path(db_url, root)
-    ctx = multiprocessing.get_context("spawn")  # fresh processes: no state of this one, own sandbox user
+    ctx = _context()
     todo, results = ctx.Queue(), ctx.Queue()
     with tempfile.TemporaryDirectory(prefix="il_course_workers_") as tmp:
         urls = [db_url if db_file is None else f"sqlite:///{Path(tmp) / f'worker-{k + 1}.db'}" for k in range(jobs)]
@@ -269,6 +270,26 @@ def autograde_parallel(root: str | os.PathLike, tasks: list[Task], *, jobs: int,
     for a, s in lost:
         done[(a, s)] = TaskResult(a, s, 0, False, False, "no worker graded it (all workers stopped)")
     return [done[t] for t in tasks]
+
+
+def _context():
+    """How workers start: forked from this process, which imports nbgrader's autograde app first, so
+    that N workers do not each import it again (about 1.3 s of CPU and more of wall time per worker).
+    The fork is clean: no thread runs here yet (a queue starts its feeder thread on its first put,
+    after the workers started), no gradebook connection is open, and each worker replaces its
+    environment, so it still is a grader process of its own with its own sandbox user (the
+    sandbox's user id is taken from the worker's process id). Where fork is missing: spawn."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    from il_course.nbgrader_cli import defer_rfc3987_syntax
+
+    defer_rfc3987_syntax()
+    import nbgrader.apps.autogradeapp  # noqa: F401
+    import nbgrader.converters  # noqa: F401
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    return multiprocessing.get_context("fork")
 
 
 class _Merger:

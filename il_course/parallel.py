@@ -9,8 +9,8 @@ blank) never waits behind a slow one. The queue holds the largest submissions fi
 other idles. Every worker is its own grader process, so each gets its own sandbox user
 (:mod:`il_course.sandbox`) and none shares the process limit of another; every submission gets a
 kernel and a sandbox of its own, so nothing one submission does reaches the next one its worker
-grades (``tests/test_scale.py``). The workers are started first and import nbgrader while the
-gradebook is made ready.
+grades (``tests/test_scale.py``). The workers are started first and load the configuration while
+the gradebook is made ready.
 
 Where the results go depends on the gradebook:
 
@@ -219,7 +219,7 @@ def autograde_parallel(root: str | os.PathLike, tasks: list[Task], *, jobs: int,
         workers = [ctx.Process(target=_worker, name=f"il_course-grader-{k + 1}",
                                args=(k + 1, str(root), argv[k], env, todo, results)) for k in range(jobs)]
         print(f"autograde {len(tasks)} submission(s) in {jobs} workers", file=out, flush=True)
-        # the workers import nbgrader (a second or so each) while the gradebook is made ready: they
+        # the workers load the configuration while the gradebook is made ready: they
         # open it only once their first task is in the queue
         for w in workers:
             w.start()

@@ -48,3 +48,58 @@ def _ratio(diff: np.ndarray, se: np.ndarray) -> np.ndarray:
     out[ok] = diff[ok] / se[ok]
     out[~ok & (np.abs(diff) > 1e-12)] = np.inf
     return out
+
+
+__all__ += ["restoring_gain"]
+
+
+def restoring_gain(policy, offset: float = 0.05, n_angles: int = 64, speed: float = 1.0, *,
+                   along: str = "position") -> np.ndarray:
+    """How hard a CartRing policy pushes back towards the road's centre line, per m of offset.
+
+    At ``n_angles`` angles round the ring (evenly spaced from 0), the cart is placed ``offset`` m
+    outside and inside the centre line, moving counter-clockwise at ``speed`` m/s; the gain is
+    minus the change of the outward (radial) component of the action between the two, divided by
+    the distance ``2 offset`` between them: ``> 0`` pushes back, ``< 0`` pushes further off. (A
+    finite difference: the policy need not be differentiable.) For the ring's expert it is
+    ``(k_v k_r - 1 / (R^2 - offset^2)) CART_MASS / MAX_FORCE`` while no action is clipped (tested).
+
+    ``along="velocity"``: the cart is on the centre line instead, with an outward and an inward radial
+    velocity of ``offset`` m/s added to its tangential one, and the gain is per m/s (a damping of the
+    radial motion); for the expert ``(k_v - ln(1 / DAMPING)) CART_MASS / MAX_FORCE``.
+
+    Args:
+        policy: ``act = policy(obs)``, ``(N, 4) -> (N, 2)``, on CartRing observations (x, y, vx, vy);
+            an expert with ``uses_state = True`` gets the same array (CartRing observes its state).
+        offset: m, in ``(0, ROAD_HALF_WIDTH]``.
+        n_angles: angles, >= 1.
+        speed: m/s along the road, >= 0.
+        along: ``"position"`` (offset in m) or ``"velocity"`` (offset in m/s).
+
+    Returns:
+        ``(n_angles,)`` float64, action units (a fraction of the cart's maximum force) per m (per m/s).
+    """
+    from il_course.envs.cartring import RING_RADIUS, ROAD_HALF_WIDTH
+
+    if isinstance(n_angles, bool) or not isinstance(n_angles, (int, np.integer)) or n_angles < 1:
+        raise ValueError(f"n_angles must be an int >= 1, got {n_angles!r}")
+    if not (np.isfinite(offset) and 0 < offset <= ROAD_HALF_WIDTH):
+        raise ValueError(f"offset must be in (0, {ROAD_HALF_WIDTH}] m, got {offset!r}")
+    if not (np.isfinite(speed) and speed >= 0):
+        raise ValueError(f"speed must be a finite number >= 0, got {speed!r}")
+    angle = 2 * np.pi * np.arange(n_angles) / n_angles
+    r_hat = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    t_hat = np.stack([-r_hat[:, 1], r_hat[:, 0]], axis=1)
+    if along not in ("position", "velocity"):
+        raise ValueError(f"along must be 'position' or 'velocity', got {along!r}")
+    radial = []
+    for sign in (1.0, -1.0):
+        if along == "position":
+            obs = np.c_[(RING_RADIUS + sign * offset) * r_hat, speed * t_hat].astype(np.float32)
+        else:
+            obs = np.c_[RING_RADIUS * r_hat, speed * t_hat + sign * offset * r_hat].astype(np.float32)
+        act = np.asarray(policy(obs), dtype=np.float64)
+        if act.shape != (n_angles, 2):
+            raise ValueError(f"policy must map (N, 4) observations to (N, 2) actions, got shape {act.shape}")
+        radial.append(np.einsum("ij,ij->i", act, r_hat))
+    return -(radial[0] - radial[1]) / (2 * offset)

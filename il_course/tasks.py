@@ -298,3 +298,56 @@ def numpy_member(model, s: int):
         return h.astype(np.float32, copy=False)
 
     return policy
+
+
+# ---- unit 05 (DART) on the ring: appended ------------------------------------------------------
+__all__ += ["RING_CONVERGED", "select_members"]
+
+RING_CONVERGED = ComparisonTask(
+    name="ring_converged", env_id=RING.env_id, why_bc_fails=RING.why_bc_fails, horizons=RING.horizons,
+    label_budget=RING.label_budget, demo_steps=RING.demo_steps, learner_steps=RING.learner_steps,
+    dagger_round_labels=RING.dagger_round_labels, dagger_betas=RING.dagger_betas, learner="mlp",
+    hidden=RING.hidden, train_steps=2000, retrain_steps=300, batch_size=128, lr=5e-3, n_eval=200,
+    n_val=RING.n_val)
+"""`RING` with the learner fitted to convergence (2000 Adam steps at learning rate 5e-3, batch 128,
+against 1000 steps at 1e-3, batch 256) and 200 test episodes per policy: unit 05's settings, the
+same for BC, DART and DAgger. Noisy demonstrations are harder to fit than the expert's 1 cm band;
+with `RING`'s early stop DART's learners underfit them and fail (measured in unit 05's prototype),
+so its comparison fits every method to convergence."""
+
+
+def select_members(model, members):
+    """A new `il_course.ensemble.EnsembleMLP` made of copies of ``model``'s members ``members`` (in order).
+
+    For training some members further (say DAgger's next round continuing from the first round's
+    learners, which were fitted in a larger ensemble): the copies share nothing with ``model``.
+
+    Args:
+        model: an `EnsembleMLP`.
+        members: a non-empty sequence of member indices in ``[0, model.n_members)`` (a repeated index gives
+            independent copies of one member).
+
+    Returns:
+        an `EnsembleMLP` with ``len(members)`` members; member ``j`` computes what ``model``'s member
+        ``members[j]`` computes (same weights, same input scaling, same activation).
+    """
+    ensemble = sys.modules.get("il_course.ensemble")
+    if ensemble is None or not isinstance(model, ensemble.EnsembleMLP):
+        raise TypeError(f"select_members takes an il_course.ensemble.EnsembleMLP, got {type(model).__name__}")
+    idx = list(members) if isinstance(members, Sequence) and not isinstance(members, str) else None
+    if not idx or any(isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s < model.n_members
+                      for s in idx):
+        raise ValueError(f"members must be a non-empty list of ints in [0, {model.n_members}), got {members!r}")
+    import torch
+
+    idx = [int(s) for s in idx]
+    hidden = [w.shape[2] for w in model.weights[:-1]]
+    from il_course.train import _ACTIVATIONS
+
+    name = next(k for k, v in _ACTIVATIONS.items() if type(model.activation) is v)
+    out = ensemble.EnsembleMLP(model.in_dim, model.out_dim, len(idx), hidden, activation=name,
+                               in_shift=model.in_shift[idx, 0], in_scale=model.in_scale[idx, 0])
+    with torch.no_grad():
+        for dst, src in zip(list(out.weights) + list(out.biases), list(model.weights) + list(model.biases)):
+            dst.copy_(src[idx])
+    return out

@@ -42,3 +42,63 @@ def test_zscores_reject_bad_input():
         noise_zscores(np.zeros((1, 2)), np.eye(2))
     with pytest.raises(ValueError, match="finite"):
         noise_zscores(np.full((3, 1), np.nan), np.eye(1))
+
+
+# ---- unit 05's ring plumbing: the restoring gain (il_course.dart) and select_members (il_course.tasks) ----
+def test_restoring_gain_of_the_ring_expert_closed_form():
+    # on the line's two sides at 1 m/s: radial action = -(k_v k_r d + 1 / (R + d)) m / F, so the finite
+    # difference over +-d is (k_v k_r - 1 / (R^2 - d^2)) m / F; a radial velocity v adds (ln 2 - k_v) v m / F
+    from il_course.dart import restoring_gain
+    from il_course.envs import cartnav
+    from il_course.envs.cartring import RING_RADIUS
+    from il_course.experts import RingExpert
+
+    scale = cartnav.CART_MASS / cartnav.MAX_FORCE
+    for d in (0.02, 0.05, 0.1):
+        gain = restoring_gain(RingExpert(), offset=d, n_angles=16)
+        assert gain.shape == (16,) and gain.dtype == np.float64
+        assert np.allclose(gain, (4.5 - 1 / (RING_RADIUS**2 - d**2)) * scale, rtol=1e-5)
+    damping = restoring_gain(RingExpert(), offset=0.1, n_angles=7, along="velocity")
+    assert np.allclose(damping, (3.0 - np.log(1 / cartnav.DAMPING)) * scale, rtol=1e-5)
+
+
+def test_restoring_gain_signs_and_bad_input():
+    from il_course.dart import restoring_gain
+
+    def outward(obs):  # pushes along r_hat with force 2 * (r - R): a gain of -2 per m
+        r = np.hypot(obs[:, 0], obs[:, 1])[:, None]
+        return (2 * (r - 1.2) * obs[:, :2] / r).astype(np.float32)
+
+    assert np.allclose(restoring_gain(outward, n_angles=5), -2.0, rtol=1e-4)
+    assert np.allclose(restoring_gain(lambda o: np.zeros((len(o), 2), np.float32), along="velocity"), 0.0)
+    for kw in ({"offset": 0.0}, {"offset": 0.2}, {"n_angles": 0}, {"speed": -1.0}, {"along": "radial"}):
+        with pytest.raises(ValueError):
+            restoring_gain(outward, **kw)
+    with pytest.raises(ValueError, match="shape"):
+        restoring_gain(lambda o: np.zeros((len(o), 1)))
+
+
+def test_select_members_copies_the_chosen_members():
+    import torch
+
+    from il_course.ensemble import ensemble_mlp
+    from il_course.tasks import numpy_member, select_members
+    from il_course.train import fit
+
+    rng = np.random.default_rng(0)
+    model = ensemble_mlp(3, 2, seeds=[0, 1, 2], hidden=(5, 4), in_shift=rng.normal(size=(3, 3)),
+                         in_scale=rng.uniform(0.5, 2, size=(3, 3)), activation="elu")
+    obs = rng.normal(size=(11, 3)).astype(np.float32)
+    picked = select_members(model, [2, 0, 2])
+    assert picked.n_members == 3 and type(picked.activation) is type(model.activation)
+    for j, s in enumerate([2, 0, 2]):
+        assert np.array_equal(numpy_member(picked, j)(obs), numpy_member(model, s)(obs))
+    before = numpy_member(model, 2)(obs)
+    fit(picked, (np.repeat(obs[:, None], 3, 1), np.zeros((11, 3, 2), np.float32)), steps=5, progress=False)
+    assert np.array_equal(numpy_member(model, 2)(obs), before)  # the copies share nothing with the original
+    assert not np.array_equal(numpy_member(picked, 0)(obs), numpy_member(model, 2)(obs))
+    for bad in ([], [3], [True], "0"):
+        with pytest.raises(ValueError):
+            select_members(model, bad)
+    with pytest.raises(TypeError):
+        select_members(torch.nn.Linear(3, 2), [0])

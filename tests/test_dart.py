@@ -102,3 +102,13 @@ def test_select_members_copies_the_chosen_members():
             select_members(model, bad)
     with pytest.raises(TypeError):
         select_members(torch.nn.Linear(3, 2), [0])
+
+
+def test_ring_converged_is_ring_with_longer_fitting():
+    import dataclasses
+
+    from il_course.tasks import RING, RING_CONVERGED
+
+    differ = {f.name for f in dataclasses.fields(RING) if getattr(RING, f.name) != getattr(RING_CONVERGED, f.name)}
+    assert differ == {"name", "train_steps", "lr", "batch_size", "n_eval"}
+    assert RING_CONVERGED.train_steps * RING_CONVERGED.lr > RING.train_steps * RING.lr  # fitted further

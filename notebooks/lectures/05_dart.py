@@ -397,7 +397,7 @@ assert np.all(loop_std[:, 1:] < 0.1) and loop_success.max() <= 0.1
 # dimension the trace scaling $\alpha\hat\Sigma/\operatorname{tr}\hat\Sigma = \alpha$ removes the
 # estimate altogether: choosing $\alpha$ is choosing $\sigma^2$, which section 3 did on validation.
 # In several action dimensions the estimate still sets the **shape** of $\Sigma$ (which directions
-# get noise), and the exercise implements it.
+# get noise); the exercise implements it, and section 7 runs it on the ring.
 
 # %% [markdown]
 # ## 6. The ring road: covariate shift, and what the noise teaches
@@ -478,12 +478,15 @@ def tiled(obs, label, n=RF.label_budget):
 
 
 demos_ring = {}
+print("demonstrations of seed", end="", flush=True)  # (a progress line: this cell takes a while)
 for k in range(K):
+    print(f" {k}", end="", flush=True)
     blocks = ring_demos([s**2 * np.eye(2) for s in RING_SIGMAS], RF.label_budget, RF.demo_seed(k), noise_rng(k, 6))
     demos_ring.update({(sigma, k): block for sigma, block in zip(RING_SIGMAS, blocks)})
 members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)]
 MEMBER = {m: j for j, m in enumerate(members)}
 sets = [tuple(a[:b] for a in demos_ring[sigma, k][:2]) for sigma, b, k in members]
+print(f"; fitting {len(members)} learners at once", flush=True)
 ring_model = ring_ensemble(sets, [k for *_, k in members])
 fit(ring_model, stack_members([tiled(*d) for d in sets]), steps=RF.train_steps, batch_size=RF.batch_size, lr=RF.lr,
     progress=False)
@@ -521,12 +524,15 @@ def learner_labels(policies, quota, round_index, n_each=8):
 dagger_sets = [tuple(a[:RING_SMALL] for a in demos_ring[0.0, k][:2]) for k in range(K)]
 dagger_model = select_members(ring_model, [MEMBER[0.0, RING_SMALL, k] for k in range(K)])  # round 1: BC, 1600
 dagger_iterates = [[numpy_member(dagger_model, k) for k in range(K)]]
+print("DAgger, round 1", end="", flush=True)
 for i, quota in enumerate(RF.dagger_round_labels[1:], start=1):
+    print(f" {i + 1}", end="", flush=True)
     new = learner_labels(dagger_iterates[-1], quota, i)
     dagger_sets = [tuple(np.concatenate([a, b]) for a, b in zip(d, n)) for d, n in zip(dagger_sets, new)]
     fit(dagger_model, stack_members(dagger_sets), steps=RF.retrain_steps, batch_size=RF.batch_size, lr=RF.lr,
         progress=False)
     dagger_iterates.append([numpy_member(dagger_model, k) for k in range(K)])
+print(" done")
 dagger_labels = np.cumsum(RF.dagger_round_labels)
 assert all(len(d[1]) == RF.label_budget for d in dagger_sets)
 
@@ -768,7 +774,9 @@ loop_model = select_members(ring_model, [MEMBER[0.0, RING_SMALL, k] for k in ran
 loop_sets = [tuple(a[:RING_SMALL] for a in demos_ring[0.0, k][:2]) for k in range(K)] * V
 loop_covs = []  # per round: (V K, 2, 2), the noise each learner's next round executes
 loop_rng = np.random.default_rng(7)
+print("the loops, round 1", end="", flush=True)
 for i, quota in enumerate(RF.dagger_round_labels[1:], start=1):
+    print(f" {i + 1}", end="", flush=True)
     covs = []
     for j in range(V * K):
         obs, label = held[j % K]
@@ -781,6 +789,7 @@ for i, quota in enumerate(RF.dagger_round_labels[1:], start=1):
     loop_sets = [tuple(np.concatenate([a, b]) for a, b in zip(d, n[:2])) for d, n in zip(loop_sets, new)]
     fit(loop_model, stack_members(loop_sets), steps=RF.retrain_steps, batch_size=RF.batch_size, lr=RF.lr,
         progress=False)
+print("; refitting", flush=True)
 loop_covs = np.array(loop_covs)  # (rounds, V K, 2, 2)
 final_loop = ring_ensemble(loop_sets, list(range(K)) * V)  # refitted from scratch, as section 6's learners
 fit(final_loop, stack_members(loop_sets), steps=RF.train_steps, batch_size=RF.batch_size, lr=RF.lr, progress=False)

@@ -109,8 +109,7 @@ def browser():
             chromium.close()
 
 
-@pytest.fixture
-def page(browser, lab):
+def _new_page(browser):
     context = browser.new_context(viewport={"width": 1400, "height": 900})
     page = context.new_page()
     page.set_default_timeout(60_000)
@@ -119,10 +118,42 @@ def page(browser, lab):
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("requestfailed", lambda r: r.failure != "net::ERR_ABORTED" and errors.append(f"{r.url}: {r.failure}"))
     page.on("response", lambda r: r.status >= 400 and errors.append(f"{r.url}: HTTP {r.status}"))
+    return context, page
+
+
+@pytest.fixture
+def page(browser, lab):
+    context, page = _new_page(browser)
     try:
         yield page
     finally:
         context.close()
+        _shut_down_kernels(lab)
+
+
+@pytest.fixture(scope="module")
+def lecture_app(browser, lab):
+    """One JupyterLab page for all the lectures, as a student keeps one open: loading JupyterLab costs Chromium
+    about 6 s of CPU, as much as running a short lecture."""
+    context, page = _new_page(browser)
+    try:
+        _open(page, lab)
+        page.evaluate("async () => { await window.jupyterapp.restored; }")  # its plugins loaded, commands too
+        page.wait_for_function("() => window.jupyterapp.commands.hasCommand('docmanager:open')", timeout=60_000)
+        yield page
+    finally:
+        context.close()
+
+
+@pytest.fixture
+def lecture_page(lecture_app, lab):
+    """The JupyterLab page with nothing open; afterwards the lecture is closed (disposed: it is read-only and
+    changed, so closing it would ask about saving) and its kernel shut down."""
+    lecture_app.console_errors.clear()
+    try:
+        yield lecture_app
+    finally:
+        lecture_app.evaluate("() => { for (const w of Array.from(window.jupyterapp.shell.widgets('main'))) w.dispose(); }")
         _shut_down_kernels(lab)
 
 
@@ -220,6 +251,15 @@ def _open(page, base: str, path: str = ""):
                   && w.sessionContext.session?.kernel?.status === 'idle'; }""", arg=path, timeout=120_000)
 
 
+def _open_in_app(page, path: str):
+    """``path`` opened in the JupyterLab already on ``page`` (as a double click in the file browser does)."""
+    page.evaluate("path => window.jupyterapp.commands.execute('docmanager:open', {path})", path)
+    page.wait_for_function(
+        """path => { const w = window.jupyterapp.shell.currentWidget;
+            return w && w.context && w.context.path === path && w.context.isReady
+              && w.sessionContext.session?.kernel?.status === 'idle'; }""", arg=path, timeout=120_000)
+
+
 def test_the_student_sees_no_errors_and_no_instructor_tools(page, lab):
     _open(page, lab)
     page.wait_for_selector(".jp-DirListing-item", timeout=60_000)
@@ -285,7 +325,8 @@ EXECUTED: dict[str, nbformat.NotebookNode] = {}  # lectures as they ran in the b
 
 
 @pytest.mark.parametrize("path", LECTURES, ids=lambda p: p.name)
-def test_lecture_runs_in_jupyterlab(page, lab, course, path, tmp_path):
+def test_lecture_runs_in_jupyterlab(lecture_page, lab, course, path, tmp_path):
+    page = lecture_page
     rel = f"lectures/{path.name}"
     before = (course / rel).read_bytes()
     chromium_before = {pid: _proc_cpu(pid) for pid in _chromium_pids()}
@@ -293,7 +334,7 @@ def test_lecture_runs_in_jupyterlab(page, lab, course, path, tmp_path):
     children_before = resource.getrusage(resource.RUSAGE_CHILDREN)
     nbclient_run = _run_with_nbclient(course / rel, tmp_path / path.name)
     try:
-        _open(page, lab, rel)
+        _open_in_app(page, rel)
         page.get_by_role("menuitem", name="Run", exact=True).click()
         page.get_by_role("menuitem", name="Run All Cells", exact=True).click()
         start = time.monotonic()
@@ -321,8 +362,11 @@ def test_lecture_runs_in_jupyterlab(page, lab, course, path, tmp_path):
                     for i, c in enumerate(browser_nb.cells) for o in c.get("outputs", [])
                     if o.output_type == "error" or o.get("name") == "stderr"]
         assert not problems, f"{rel} in JupyterLab: error or warning output\n" + "\n".join(problems)
+        refused = page.locator(".Toastify__toast:has-text('read-only')")
+        page.evaluate("() => window.jupyterapp.commands.execute('apputils:dismiss-notification')")  # the last one's
+        page.wait_for_function("() => !document.querySelector('.Toastify__toast')", timeout=30_000)
         page.keyboard.press("Control+s")  # a student's habit: refused, the released file stays as it was
-        page.wait_for_selector(".Toastify__toast:has-text('read-only')", timeout=30_000)
+        refused.first.wait_for(timeout=30_000)
         time.sleep(1)
         assert (course / rel).read_bytes() == before, f"{rel} was rewritten on disk"
         _, err = nbclient_run.communicate(timeout=RUN_ALL_S)

@@ -86,6 +86,7 @@ def test_student_grade_command_runs_the_visible_tests(tmp_path):
     proc = make(dist, "check", f"NB=work/{release.name}")  # the command the exercise names
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "visible tests only" in proc.stdout
+    assert not proc.stderr.strip(), f"grading an honest answer warns:\n{proc.stderr[-3000:]}"  # (SQLAlchemy, ...)
     total = [line for line in proc.stdout.splitlines() if line.startswith("total")][0]
     got, _, full = total.split()[1:4]
     assert got == full and float(full) > 0, proc.stdout

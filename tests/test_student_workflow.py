@@ -60,6 +60,7 @@ def test_a_copy_is_graded_and_git_pull_brings_new_units_without_conflict(tmp_pat
     answers = fill_answers(read_nb(copy), read_nb(ROOT / "solutions" / first / f"{first}.ipynb"))
     nbformat.write(answers, copy)
     graded = make("check", f"NB=work/{first}.ipynb", cwd=student)
+    assert not graded.stderr.strip(), f"grading an honest answer warns:\n{graded.stderr[-3000:]}"
     total = [line for line in graded.stdout.splitlines() if line.startswith("total")][0].split()
     assert total[1] == total[3] and float(total[1]) > 0, graded.stdout  # visible tests: no solutions/ here
     assert git("status", "--porcelain", cwd=student).stdout == "", "the student's work shows up in git"

@@ -9,6 +9,8 @@ and runs them in one batched pass (about 2x the time of one network for S = 5 sm
 | `ensemble_mlp(in_dim, out_dim, seeds, ...)` | member s starts from the weights of ``mlp(..., seed=seeds[s])`` |
 | `stack_members(datasets)` | S data sets ``(x_s, y_s, ...)`` -> arrays ``(N, S, ...)`` for `il_course.train.fit` |
 | `member(model, s)` | member s alone: a module ``(B, in_dim) -> (B, out_dim)`` sharing the ensemble's weights |
+| `member_blocks(model)` | all members on stacked row blocks: ``(S n, in_dim) -> (S n, out_dim)``, block s to member s |
+| `rollout_members(env_id, policy, n_members, n_episodes, seed)` | one rollout of S blocks of episodes, the same seeds per block |
 
 Shapes: ``forward(x)`` maps ``x (B, S, in_dim)`` (row b, member s) to ``(B, S, out_dim)``; an
 ``x (B, in_dim)`` is fed to every member. Data are stacked member-wise, ``(N, S, dim)``, so that
@@ -34,7 +36,7 @@ from torch import nn
 
 from il_course.train import MemberStack, mlp
 
-__all__ = ["EnsembleMLP", "ensemble_mlp", "member", "stack_members"]
+__all__ = ["EnsembleMLP", "ensemble_mlp", "member", "stack_members", "member_blocks", "rollout_members"]
 
 
 def _per_member(value, n: int, dim: int, name: str, default: float) -> np.ndarray:
@@ -142,3 +144,82 @@ def stack_members(datasets: Sequence[Sequence[np.ndarray]]) -> tuple[np.ndarray,
         if len({len(a) for a in d}) != 1:
             raise ValueError(f"data set {s}: its arrays have different lengths {[len(a) for a in d]}")
     return tuple(np.stack([np.asarray(d[i])[:n] for d in datasets], axis=1) for i in range(width))
+
+
+class _MemberBlocks(nn.Module):
+    def __init__(self, ensemble: MemberStack):
+        super().__init__()
+        self.ensemble = ensemble
+
+    def forward(self, x: torch.Tensor):
+        e = self.ensemble
+        S = e.n_members
+        if x.ndim != 2 or x.shape[1] != e.in_dim or len(x) % S:
+            raise ValueError(f"expected inputs of shape (S n, {e.in_dim}) with S = {S} blocks of n rows, "
+                             f"got {tuple(x.shape)}")
+        blocks = x.reshape(S, len(x) // S, e.in_dim)  # (S, n, in_dim): block s is member s's
+        if isinstance(e, EnsembleMLP):
+            return e.scaled_layers(blocks).reshape(len(x), -1)
+        out = e(blocks)  # a GaussianMLPEnsemble: (mean, log_std), each (S, n, act_dim)
+        return tuple(o.reshape(len(x), -1) for o in out)
+
+
+def member_blocks(model: MemberStack) -> nn.Module:
+    """Every member of ``model`` at once, on stacked row blocks: ``x (S n, in_dim)`` -> ``(S n, out_dim)``,
+    rows ``[s n, (s + 1) n)`` through member ``s`` (a `GaussianMLPEnsemble`: ``(mean, log_std)``, each
+    ``(S n, act_dim)``), in one batched pass.
+
+    For `rollout_members`: a policy built on it (a `il_course.stochastic.StochasticPolicy`, `as_policy`, ...)
+    acts for all S members in one call per step instead of S. Block s gives what ``member(model, s)`` gives
+    on the same rows (the same products, batched; tests/test_ensemble.py compares them bit for bit).
+    """
+    if not isinstance(model, MemberStack):
+        raise TypeError(f"member_blocks() takes an EnsembleMLP or a GaussianMLPEnsemble, got {type(model).__name__}")
+    return _MemberBlocks(model)
+
+
+def rollout_members(env_id: str, policy, n_members: int, n_episodes: int, seed: int, *,
+                    env_kwargs: dict | None = None, max_steps: int | None = None) -> list[list]:
+    """``n_members`` blocks of the same ``n_episodes`` episodes in one vector env, for one batched policy.
+
+    Block ``s`` (rows ``[s n, (s + 1) n)`` of every batch ``policy`` gets) runs the episodes of env seeds
+    ``seed, ..., seed + n_episodes - 1``, as ``rollout(env_id, policy_s, n_episodes, seed)`` would; a
+    stateful policy (with ``reset``, e.g. a `il_course.stochastic.StochasticPolicy`) is reset with each
+    episode's own generator, so block s's episode i makes the draws of that rollout's episode i. With
+    ``policy`` acting through `member_blocks`, the result is ``[rollout(env_id, policy_s, ...) for s]`` for
+    the members' own policies (bit for bit: the course's envs are batching invariant), in one env step and
+    one policy call per step for all members.
+
+    Args:
+        env_id: a registered id, e.g. ``"il_course/CartNavObstacle-v0"``.
+        policy: a learner ``act = policy(obs)`` on ``(n_members n_episodes, obs_dim)`` numpy observations
+            (or a torch module), treating its rows independently; no experts (``uses_state``).
+        n_members, n_episodes: blocks, and episodes per block, each >= 1.
+        seed, env_kwargs, max_steps: as in `il_course.rollout.rollout`.
+
+    Returns:
+        ``trajs[s][i]``: ``n_members`` lists of ``n_episodes`` Trajectory, in seed order.
+    """
+    import gymnasium
+
+    from il_course import rollout as ro
+
+    spec = ro._check_env_id(env_id)
+    n_members = ro._check_count(n_members, "n_members", 1)
+    n_episodes = ro._check_count(n_episodes, "n_episodes", 1)
+    seed = ro._check_count(seed, "seed", 0)
+    fn = ro._as_callable(policy, "policy")
+    if getattr(fn, "uses_state", False):
+        raise TypeError("rollout_members runs learners on observations, not experts (uses_state=True): use rollout")
+    kwargs, _, cap = ro._episode_cap(spec, env_id, env_kwargs, max_steps)
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    env = gymnasium.make_vec(env_id, num_envs=n_members * n_episodes, vectorization_mode=mode, **kwargs)
+    try:
+        space = env.single_action_space
+        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"rollout_members supports 1-D Box action spaces, {env_id} has {space}")
+        seeds = [seed + i for _ in range(n_members) for i in range(n_episodes)]
+        trajs = ro._run_chunk(env, seeds, fn, None, 0.0, cap, space.shape[0], space.low, space.high)
+    finally:
+        env.close()
+    return [trajs[s * n_episodes : (s + 1) * n_episodes] for s in range(n_members)]

@@ -153,3 +153,34 @@ def test_member_stack_errors():
     x = torch.randn(5, 3, generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(stack(torch.stack([x, x]))[1], ref(x), rtol=0, atol=1e-6)
     assert torch.equal(stack(torch.stack([x, x]))[0], torch.zeros(5, 1))  # member 0 was never loaded: zeros
+
+
+def test_rollout_members_is_each_members_own_rollout():
+    """One rollout of S blocks through member_blocks makes, block by block, the episodes (and the sampled draws) of
+    S separate rollouts through member(model, s), bit for bit; a GaussianMLPEnsemble's blocks act with their mean."""
+    from il_course.ensemble import member_blocks, rollout_members
+    from il_course.rollout import rollout
+    from il_course.stochastic import StochasticPolicy
+    from il_course.train import GaussianMLPEnsemble, gaussian_mlp
+
+    env, n, seed = "il_course/CartNavObstacle-v0", 4, 100
+    net = ensemble_mlp(6, 2, seeds=[0, 1])
+
+    def noisy(model):  # a sampling policy: the member's action plus a draw from each episode's own stream
+        return StochasticPolicy(lambda obs, streams: model(torch.from_numpy(obs)).detach().numpy()
+                                + 0.3 * streams.normal(2))
+
+    runs = rollout_members(env, noisy(member_blocks(net)), 2, n, seed=seed, max_steps=25)
+    assert [len(r) for r in runs] == [n] * 2
+    for s, run in enumerate(runs):
+        ref = rollout(env, noisy(member(net, s)), n, seed=seed, max_steps=25)
+        for t, r in zip(run, ref):
+            assert t.seed == r.seed and np.array_equal(t.obs, r.obs) and np.array_equal(t.act, r.act)
+    gauss = GaussianMLPEnsemble([gaussian_mlp(6, 2, seed=s) for s in range(2)])
+    for run, m in zip(rollout_members(env, member_blocks(gauss), 2, n, seed=seed, max_steps=10), gauss.members()):
+        for t, r in zip(run, rollout(env, m, n, seed=seed, max_steps=10)):
+            assert np.array_equal(t.obs, r.obs)
+    with pytest.raises(ValueError, match="S n"):
+        member_blocks(net)(torch.zeros(5, 6))
+    with pytest.raises(TypeError, match="EnsembleMLP or a GaussianMLPEnsemble"):
+        member_blocks(mlp(6, 2))

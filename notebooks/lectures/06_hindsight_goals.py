@@ -4,7 +4,9 @@
 # Behavior cloning (unit 02) needs demonstrations *of the task*: an expert drove the cart to the
 # goal we care about. Often we have something cheaper: **play**, an operator (or a script) moving
 # around with no task in mind, recorded without any label saying what it was trying to do. This
-# lecture turns such data into a policy that drives to any goal we ask for. You will learn to
+# lecture turns such data into a policy that drives to any goal we ask for.
+#
+# **Learning goals.** You will learn to
 #
 # 1. write a goal-conditioned policy $\pi(a \mid s, g)$ as conditional imitation, and relate it to
 #    the command-conditioned driving policies of the decks (conditional imitation learning, the

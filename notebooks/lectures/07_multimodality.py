@@ -7,7 +7,7 @@
 # draw for **multimodal** demonstrations: at one state, the expert's action distribution has
 # several separated modes.
 #
-# In this lecture we
+# **Learning goals.** In this lecture we
 #
 # 1. record a two-way expert on the pymunk cart with an obstacle, and see why mean-squared-error
 #    BC and a single Gaussian policy average its two ways into the obstacle;
@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 import il_course  # registers the environments
-from il_course.ensemble import ensemble_mlp, member, stack_members
+from il_course.ensemble import ensemble_mlp, member, member_blocks, rollout_members, stack_members
 from il_course.experts import TwoWayObstacleExpert
 from il_course.obstacle import FRONT_X, passing_side, side_switches, switch_summary
 from il_course.plotting import animate, plot_action_density, plot_cartnav
@@ -175,11 +175,12 @@ fit(gauss_net, (obs_all, act_all), gaussian_loss, steps=STEPS, batch_size=BATCH,
 
 
 class MeanAction(torch.nn.Module):
-    """Member s of an ensemble, acting with its first two outputs (the mean action)."""
+    """The members of an ensemble on their row blocks (member_blocks), acting with their first two
+    outputs (the mean action)."""
 
-    def __init__(self, net, s):
+    def __init__(self, net):
         super().__init__()
-        self.net = member(net, s)
+        self.net = member_blocks(net)
 
     def forward(self, obs):
         return self.net(obs)[..., :2]
@@ -188,8 +189,12 @@ class MeanAction(torch.nn.Module):
 results = {}  # method -> {seed: 200 held-out trajectories}
 
 
-def evaluate_seeds(name, make_policy):
-    results[name] = {s: rollout(ENV, make_policy(s), N_EVAL, seed=EVAL_SEED) for s in SEEDS}
+def evaluate_seeds(name, policy):
+    """The 200 held-out episodes for every training seed, side by side in one rollout: ``policy`` acts
+    for all members at once (member_blocks), and each seed's block makes exactly the draws and
+    episodes of its own ``rollout(ENV, policy_s, N_EVAL, seed=EVAL_SEED)``."""
+    runs = rollout_members(ENV, policy, len(SEEDS), N_EVAL, seed=EVAL_SEED)
+    results[name] = dict(zip(SEEDS, runs))
 
 
 _rates = {}
@@ -213,8 +218,8 @@ def show(*names):
               f"{100 * coll.mean():5.1f} +- {100 * coll.std():4.1f}")
 
 
-evaluate_seeds("MSE", lambda s: MeanAction(mse_net, s))
-evaluate_seeds("Gaussian (mean)", lambda s: MeanAction(gauss_net, s))
+evaluate_seeds("MSE", MeanAction(mse_net))
+evaluate_seeds("Gaussian (mean)", MeanAction(gauss_net))
 show("MSE", "Gaussian (mean)")
 mse_coll, gauss_coll = rates("MSE")[1], rates("Gaussian (mean)")[1]
 print(f"collisions over the {len(SEEDS)} seeds, mean: MSE {100 * mse_coll.mean():.1f}%, "
@@ -519,7 +524,7 @@ class MixturePolicy(StochasticPolicy):
 
 
 for tau in (1.0, 0.5, 0.0):
-    evaluate_seeds(f"MDN, tau = {tau:g}", lambda s, tau=tau: MixturePolicy(member(mdn_net, s), tau))
+    evaluate_seeds(f"MDN, tau = {tau:g}", MixturePolicy(member_blocks(mdn_net), tau))
 show("MDN, tau = 1", "MDN, tau = 0.5", "MDN, tau = 0")
 
 print(f"\n{'policy':24} {'episodes with a switch (%)':>28} {'collisions: with a switch':>27} {'without':>8} "
@@ -613,7 +618,7 @@ class FixedComponentPolicy(StochasticPolicy):
         return mean[rows, self.k] + np.exp(log_std[rows, self.k]) * streams.normal(2)
 
 
-evaluate_seeds("MDN, fixed component", lambda s: FixedComponentPolicy(member(mdn_net, s)))
+evaluate_seeds("MDN, fixed component", FixedComponentPolicy(member_blocks(mdn_net)))
 show("MDN, fixed component")
 fixed_success = rates("MDN, fixed component")[0]
 assert fixed_success.mean() <= 0.25 and fixed_success.mean() < rates("MDN, tau = 1")[0].min() - 0.5
@@ -739,10 +744,9 @@ class ChunkPolicy(StochasticPolicy):
         return act.astype(np.float32)
 
 
-evaluate_seeds("chunks, deterministic", lambda s: ChunkPolicy(member(chunk_net, s), mixture=False))
-evaluate_seeds("chunks, mixture", lambda s: ChunkPolicy(member(chunk_mdn_net, s), mixture=True))
-evaluate_seeds("chunks, mixture + TE", lambda s: ChunkPolicy(member(chunk_mdn_net, s), mixture=True,
-                                                               ensemble_m=M_ENSEMBLE))
+evaluate_seeds("chunks, deterministic", ChunkPolicy(member_blocks(chunk_net), mixture=False))
+evaluate_seeds("chunks, mixture", ChunkPolicy(member_blocks(chunk_mdn_net), mixture=True))
+evaluate_seeds("chunks, mixture + TE", ChunkPolicy(member_blocks(chunk_mdn_net), mixture=True, ensemble_m=M_ENSEMBLE))
 show("chunks, deterministic", "chunks, mixture", "chunks, mixture + TE")
 print(f"episodes with a switch (%): per-step MDN at tau = 1 {np.round(100 * rates('MDN, tau = 1')[2]).astype(int)}, "
       f"mixture chunks {np.round(100 * rates('chunks, mixture')[2]).astype(int)}")

@@ -112,7 +112,33 @@ def browser_missing() -> str | None:
     return None
 
 
+# Wall seconds of the longest tests in a full `make test` (2 workers, this course's 2-core machine), longest
+# first: the order they start in. A slow test not named here counts as SLOW_DEFAULT seconds.
+EXPECTED_SECONDS = {
+    "tests/test_autograder.py::test_autograder[02": 200,
+    "tests/test_autograder.py::test_autograder[07": 170,
+    "tests/test_autograder.py::test_autograder[06": 150,
+    "tests/test_sandbox.py::": 115,
+    "tests/test_autograder.py::test_autograder[04": 110,
+    "tests/test_autograder.py::test_autograder[08": 80,
+    "tests/test_autograder.py::test_autograder[03": 80,
+    "tests/test_autograder.py::test_autograder[05": 75,
+    "tests/test_autograder.py::test_autograder[01": 70,
+    "tests/test_notebooks.py::test_notebook_runs_clean_and_deterministic": 60,
+}
+SLOW_DEFAULT = 30
+
+
+def expected_seconds(nodeid: str, slow: bool) -> float:
+    for prefix, seconds in EXPECTED_SECONDS.items():
+        if nodeid.startswith(prefix):
+            return seconds
+    return SLOW_DEFAULT if slow else 0
+
+
 def pytest_collection_modifyitems(config, items):
-    """Slow tests (notebooks, nbgrader runs) first: with `pytest -n 2` the long ones then start at once
-    and the quick package tests fill the gaps at the end, instead of one long test starting last."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """Slow tests (notebooks, nbgrader runs) first, the longest first: with `pytest -n 2 --dist loadgroup` the
+    long ones start at once, each worker takes the next longest when it is free (the longest-first rule keeps
+    the two workers' totals close), and the quick package tests fill the gaps at the end, instead of one long
+    test starting last. (loadgroup sends an xdist_group, the browser tests, as one unit before the rest.)"""
+    items.sort(key=lambda item: -expected_seconds(item.nodeid, item.get_closest_marker("slow") is not None))

@@ -37,11 +37,12 @@ from matplotlib.patches import Rectangle
 from torch import nn
 
 import il_course  # registers the environments
+from il_course.ensemble import member_blocks, rollout_members
 from il_course.envs import cartnav
 from il_course.experts import TwoWayObstacleExpert, WaypointPDExpert, with_noise
 from il_course.goals import goal_policy
 from il_course.plotting import plot_cartnav
-from il_course.rollout import evaluate, rollout, rollout_many
+from il_course.rollout import evaluate, rollout
 from il_course.train import GaussianMLPEnsemble, fit_ensemble, gaussian_mlp, input_scaling
 
 torch.set_num_threads(1)  # small networks: one thread is faster, and every number reproducible
@@ -235,7 +236,7 @@ assert np.array_equal(x[rows, 4:8], demo.obs[idx[rows, 2], 0:4])
 # gets CartNav-v0's own 200 held-out goals, each as the rest state $(g_x, g_y, 0, 0)$, and with the
 # horizon the constant command $h = 20$ steps (1 s) at every step. The 5 training seeds of all
 # methods train side by side in one batched `GaussianMLPEnsemble` and are evaluated on the same 200
-# episodes (`rollout_many`), so every comparison is paired.
+# episodes (`il_course.ensemble.rollout_members`), so every comparison is paired.
 
 # %%
 class Relative(nn.Module):
@@ -258,7 +259,7 @@ def train(datasets, seeds):
                for (x, _), s in zip(datasets, seeds)]
     ensemble = GaussianMLPEnsemble(members)
     fit_ensemble(ensemble, datasets, "mse", steps=STEPS, batch_size=BATCH, lr=LR, seeds=list(seeds), progress=False)
-    return ensemble.members()
+    return ensemble
 
 
 METHODS = [("final", False), ("episode", False), ("future", False), ("final", True), ("future", True)]
@@ -274,11 +275,12 @@ with torch.no_grad():
 bc_data = [(np.concatenate([t.obs[:-1, 0:4] for t in plays[s][0]]), np.concatenate([t.act for t in plays[s][0]]))
            for s in SEEDS]
 
-policies = {"BC": [nn.Sequential(CartState(), m) for m in train(bc_data, SEEDS)]}
+ensembles = {"BC": train(bc_data, SEEDS)}  # and one per horizon setting: its strategies' 5 seeds each, in METHODS order
+policies = {"BC": [nn.Sequential(CartState(), m) for m in ensembles["BC"].members()]}
 for horizon in (False, True):
     keys = [(s, h, seed) for s, h in METHODS if h == horizon for seed in SEEDS]
-    members = train([features[key] for key in keys], [key[2] for key in keys])
-    for key, member in zip(keys, members):
+    ensembles[horizon] = train([features[key] for key in keys], [key[2] for key in keys])
+    for key, member in zip(keys, ensembles[horizon].members()):
         policies.setdefault(LABEL[key[:2]], []).append(nn.Sequential(Relative(), member))
 goal_speed = np.hypot(*pairs["future", True, SEEDS[0]][0][:, 6:8].T)
 print(f"future goals at rest (speed <= 0.1 m/s, CartNav's kind of goal): {100 * np.mean(goal_speed <= 0.1):.1f}%")
@@ -289,15 +291,17 @@ print({name: len(p) for name, p in policies.items()}, "networks;",
 
 
 # %%
-def cartnav_policy(name, model):
-    if name == "BC":
-        return model  # acts on the observation's (x, y, vx, vy)
-    return goal_policy(model, horizon=H_CMD if name.endswith("+ h") else None)
+def side_by_side(env_id, ensemble, n_episodes, horizon=None, bc=False):
+    """Every member of a trained ensemble on the same n_episodes episodes, in one rollout (member s acts on
+    block s of the batch, exactly as it would alone): one list of trajectories per member."""
+    blocks = member_blocks(ensemble)
+    policy = nn.Sequential(CartState(), blocks) if bc else goal_policy(nn.Sequential(Relative(), blocks), horizon)
+    return rollout_members(env_id, policy, ensemble.n_members, n_episodes, seed=EVAL_SEED)
 
 
-names = list(policies)
-flat = [cartnav_policy(name, m) for name in names for m in policies[name]]
-results = rollout_many(NAV, flat, N_EVAL, seed=EVAL_SEED, num_envs=N_EVAL)
+names = list(policies)  # BC, then the strategies in METHODS order: the members' order in `ensembles`
+results = (side_by_side(NAV, ensembles["BC"], N_EVAL, bc=True) + side_by_side(NAV, ensembles[False], N_EVAL)
+           + side_by_side(NAV, ensembles[True], N_EVAL, horizon=H_CMD))
 success = {name: np.array([np.mean([t.success for t in results[i * len(SEEDS) + j]]) for j in range(len(SEEDS))])
            for i, name in enumerate(names)}
 print(f"{'method':14} {'success per training seed (%)':38} mean +- std")
@@ -466,11 +470,11 @@ leg_steps = np.concatenate([np.diff(np.flatnonzero(np.diff(plays[s][1].leg_histo
                             for j, t in enumerate(plays[s][0])])
 print(f"one leg of play (waypoint to waypoint): median {np.median(leg_steps):.0f} steps")
 H_SWEEP, N_SWEEP = [5, 80, 320], 100  # and 20, measured above; the first 100 of the held-out goals
-sweep = rollout_many(NAV, [goal_policy(m, horizon=h) for h in H_SWEEP for m in policies["future + h"]], N_SWEEP,
-                     seed=EVAL_SEED, num_envs=N_EVAL)
+future_h = GaussianMLPEnsemble([m[1] for m in policies["future + h"]])  # the 5 seeds of future + h
 rate_h = {H_CMD: success["future + h"]}
-for i, h in enumerate(H_SWEEP):
-    rate_h[h] = np.array([np.mean([t.success for t in sweep[i * len(SEEDS) + j]]) for j in range(len(SEEDS))])
+for h in H_SWEEP:
+    sweep = side_by_side(NAV, future_h, N_SWEEP, horizon=h)
+    rate_h[h] = np.array([np.mean([t.success for t in trajs]) for trajs in sweep])
 for h in sorted(rate_h):
     print(f"commanded h = {h:3d}: success {np.round(100 * rate_h[h], 1)} %, mean {100 * rate_h[h].mean():.1f}%")
 assert rate_h[5].min() >= 0.8 and rate_h[20].min() >= 0.8 and rate_h[80].mean() >= 0.8
@@ -488,8 +492,7 @@ assert 320 > 3 * np.median(leg_steps) and rate_h[320].mean() < 0.2
 # obstacle episodes, next to the two-way expert that goes round:
 
 # %%
-detour = rollout_many(OBSTACLE, [goal_policy(m, horizon=H_CMD) for m in policies["future + h"]], N_EVAL,
-                      seed=EVAL_SEED, num_envs=N_EVAL)
+detour = side_by_side(OBSTACLE, future_h, N_EVAL, horizon=H_CMD)
 obstacle_success = np.array([np.mean([t.success for t in trajs]) for trajs in detour])
 obstacle_collision = np.array([np.mean([t.collision for t in trajs]) for trajs in detour])
 expert_detour = evaluate(OBSTACLE, TwoWayObstacleExpert(), N_EVAL, seed=EVAL_SEED)

@@ -38,6 +38,19 @@ def load_mutants(assignment: str) -> list[dict]:
     return mutants
 
 
+def load_mutant_groups(assignment: str) -> list[list[str]]:
+    """The answer cells whose mutants may share one submission (``"combine"`` in tests/mutants/NN_topic.json):
+    groups of cells such that no cell's tests or answer reach another cell of its group, so one mutant of each
+    loses points in its own tests (``test_<cell>...``) exactly as it would alone. tests/test_autograder.py checks
+    that independence from the sources before it grades."""
+    path = ROOT / "tests" / "mutants" / f"{assignment}.json"
+    groups = json.loads(path.read_text()).get("combine", [])
+    cells = [c for g in groups for c in g]
+    assert len(cells) == len(set(cells)), f"{path.name}: a cell is in two combine groups"
+    assert all(len(g) >= 2 for g in groups), f"{path.name}: a combine group needs at least two cells"
+    return [list(g) for g in groups]
+
+
 _EQUIVALENT = re.compile(r"^# %% equivalent=(\S+) cell=(\S+)\s*$")
 
 

@@ -123,3 +123,31 @@ def test_notebook_runs_clean_and_deterministic(path):
     assert len(a) == len(b)
     for i, (x, y) in enumerate(zip(a, b)):
         assert x == y, f"{_rel(path)}: output {i} differs between two runs (seed everything)"
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_combined_mutants_cannot_reach_each_other(assignment):
+    """The "combine" groups of tests/mutants/NN_topic.json pass the independence check test_autograder.py makes
+    before grading (checked here without grading), and every mutant goes into exactly one submission."""
+    import test_autograder
+
+    (solution,) = [p for p in SOLUTIONS if p.parent.name == assignment]
+    mutants = load_mutants(assignment)
+    subs = test_autograder.submissions_of_mutants(assignment, read_nb(solution), mutants, keep_alone=set())
+    assert sorted(m["name"] for ms in subs for m in ms) == sorted(m["name"] for m in mutants)
+    assert all(len({m["cell"] for m in ms}) == len(ms) for ms in subs), "one mutant per cell in a submission"
+
+
+def test_a_combine_group_whose_tests_reach_each_other_is_refused(monkeypatch):
+    """train_bc's answer calls gaussian_nll, and collect_demos' tests call corrected_fit: a mutant of one would
+    make the other's tests fail, so neither pair may share a submission."""
+    import test_autograder
+
+    assignment = "02_behavior_cloning"
+    if assignment not in ASSIGNMENTS:
+        pytest.skip(f"{assignment} is not in this course")
+    (solution,) = [p for p in SOLUTIONS if p.parent.name == assignment]
+    for group in (["gaussian_nll", "train_bc"], ["collect_demos", "corrected_fit"]):
+        monkeypatch.setattr(test_autograder, "load_mutant_groups", lambda a, group=group: [group])
+        with pytest.raises(AssertionError, match="so their mutants cannot share a submission"):
+            test_autograder.submissions_of_mutants(assignment, read_nb(solution), load_mutants(assignment), set())

@@ -28,6 +28,7 @@ import math
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
+from matplotlib_inline.backend_inline import set_matplotlib_formats
 
 import il_course  # registers the environments
 from il_course.ensemble import ensemble_mlp, member, member_blocks, rollout_members, stack_members
@@ -39,6 +40,8 @@ from il_course.stochastic import EpisodeStreams, StochasticPolicy
 from il_course.train import fit, input_scaling
 
 torch.set_num_threads(1)  # small networks: one thread is faster, and every number reproducible
+# figures as laid out (constrained_layout) rather than cropped to a tight box: drawing each one once, not twice
+set_matplotlib_formats("png", bbox_inches=None)
 
 ENV = "il_course/CartNavObstacle-v0"
 EXPERT = TwoWayObstacleExpert(lead=0.5, kd=1.0)  # why these two settings: section 1

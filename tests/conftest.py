@@ -126,18 +126,20 @@ def browser_missing() -> str | None:
 
 
 # Wall seconds of the longest tests in a full `make test` (2 workers, this course's 2-core machine), longest
-# first: the order they start in. A slow test not named here counts as SLOW_DEFAULT seconds.
+# first: the order they start in. The autograder runs: the last full run's times scaled by their numbers of
+# submissions since mutants share submissions (02 218 s x 13/21, 06 161 x 17/22, 07 190 x 16/25, 04 112 x
+# 20/27); 01, 03, 05 and 08 were each under 112 s. A slow test not named here counts as SLOW_DEFAULT seconds.
 EXPECTED_SECONDS = {
-    "tests/test_autograder.py::test_autograder[02": 200,
-    "tests/test_autograder.py::test_autograder[07": 170,
-    "tests/test_autograder.py::test_autograder[06": 150,
+    "tests/test_autograder.py::test_autograder[02": 135,
+    "tests/test_autograder.py::test_autograder[06": 124,
+    "tests/test_autograder.py::test_autograder[07": 122,
     "tests/test_sandbox.py::": 115,
-    "tests/test_autograder.py::test_autograder[04": 110,
-    "tests/test_autograder.py::test_autograder[08": 80,
-    "tests/test_autograder.py::test_autograder[03": 80,
+    "tests/test_autograder.py::test_autograder[04": 83,
     "tests/test_autograder.py::test_autograder[05": 75,
-    "tests/test_autograder.py::test_autograder[01": 70,
+    "tests/test_autograder.py::test_autograder[08": 68,
+    "tests/test_autograder.py::test_autograder[03": 66,
     "tests/test_notebooks.py::test_notebook_runs_clean_and_deterministic": 60,
+    "tests/test_autograder.py::test_autograder[01": 46,
 }
 SLOW_DEFAULT = 30
 

@@ -38,6 +38,19 @@ def load_mutants(assignment: str) -> list[dict]:
     return mutants
 
 
+def load_mutant_groups(assignment: str) -> list[list[str]]:
+    """The answer cells whose mutants may share one submission (``"combine"`` in tests/mutants/NN_topic.json):
+    groups of cells such that no cell's tests or answer reach another cell of its group, so one mutant of each
+    loses points in its own tests (``test_<cell>...``) exactly as it would alone. tests/test_autograder.py checks
+    that independence from the sources before it grades."""
+    path = ROOT / "tests" / "mutants" / f"{assignment}.json"
+    groups = json.loads(path.read_text()).get("combine", [])
+    cells = [c for g in groups for c in g]
+    assert len(cells) == len(set(cells)), f"{path.name}: a cell is in two combine groups"
+    assert all(len(g) >= 2 for g in groups), f"{path.name}: a combine group needs at least two cells"
+    return [list(g) for g in groups]
+
+
 _EQUIVALENT = re.compile(r"^# %% equivalent=(\S+) cell=(\S+)\s*$")
 
 
@@ -112,7 +125,35 @@ def browser_missing() -> str | None:
     return None
 
 
+# Wall seconds of the longest tests in a full `make test` (2 workers, this course's 2-core machine), longest
+# first: the order they start in. The autograder runs: the last full run's times scaled by their numbers of
+# submissions since mutants share submissions (02 218 s x 13/21, 06 161 x 17/22, 07 190 x 16/25, 04 112 x
+# 20/27); 01, 03, 05 and 08 were each under 112 s. A slow test not named here counts as SLOW_DEFAULT seconds.
+EXPECTED_SECONDS = {
+    "tests/test_autograder.py::test_autograder[02": 135,
+    "tests/test_autograder.py::test_autograder[06": 124,
+    "tests/test_autograder.py::test_autograder[07": 122,
+    "tests/test_sandbox.py::": 115,
+    "tests/test_autograder.py::test_autograder[04": 83,
+    "tests/test_autograder.py::test_autograder[05": 75,
+    "tests/test_autograder.py::test_autograder[08": 68,
+    "tests/test_autograder.py::test_autograder[03": 66,
+    "tests/test_notebooks.py::test_notebook_runs_clean_and_deterministic": 60,
+    "tests/test_autograder.py::test_autograder[01": 46,
+}
+SLOW_DEFAULT = 30
+
+
+def expected_seconds(nodeid: str, slow: bool) -> float:
+    for prefix, seconds in EXPECTED_SECONDS.items():
+        if nodeid.startswith(prefix):
+            return seconds
+    return SLOW_DEFAULT if slow else 0
+
+
 def pytest_collection_modifyitems(config, items):
-    """Slow tests (notebooks, nbgrader runs) first: with `pytest -n 2` the long ones then start at once
-    and the quick package tests fill the gaps at the end, instead of one long test starting last."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """Slow tests (notebooks, nbgrader runs) first, the longest first: with `pytest -n 2 --dist loadgroup` the
+    long ones start at once, each worker takes the next longest when it is free (the longest-first rule keeps
+    the two workers' totals close), and the quick package tests fill the gaps at the end, instead of one long
+    test starting last. (loadgroup sends an xdist_group, the browser tests, as one unit before the rest.)"""
+    items.sort(key=lambda item: -expected_seconds(item.nodeid, item.get_closest_marker("slow") is not None))

@@ -320,7 +320,7 @@ def _lab_notebook(model: dict) -> nbformat.NotebookNode:
 # lectures whose figures do not pass il_course.plotting.palette's check yet (their units' owners fix them):
 # 06, a bar chart of goals reached without an x label; 07, three bar charts (success, collisions, mode
 # switches) without y labels. The test fails once they pass: then take them off this list.
-FIGURES_OWED = {"lecture_06_hindsight_goals.ipynb", "lecture_07_multimodality.ipynb"}
+FIGURES_OWED: set[str] = set()
 EXECUTED: dict[str, nbformat.NotebookNode] = {}  # lectures as they ran in the browser (for the home page)
 
 

@@ -97,12 +97,14 @@ def test_every_graded_function_has_an_equivalent(assignment):
 
 
 def execute(path):
+    from jupyter_client.manager import AsyncKernelManager
     from nbclient import NotebookClient
 
     nb = read_nb(path)
     start = time.perf_counter()
-    NotebookClient(nb, timeout=180, kernel_name="python3",
-                   resources={"metadata": {"path": str(path.parent)}}).execute()
+    # the kernel's transport encrypted, as make lab has it (jupyter/common): no "without encryption" warning
+    km = AsyncKernelManager(kernel_name="python3", transport_encryption="auto")
+    NotebookClient(nb, km=km, timeout=180, resources={"metadata": {"path": str(path.parent)}}).execute()
     return nb, time.perf_counter() - start
 
 

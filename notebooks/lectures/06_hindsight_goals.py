@@ -258,6 +258,7 @@ def train(datasets, seeds):
     members = [gaussian_mlp(x.shape[1], 2, **dict(zip(("in_shift", "in_scale"), input_scaling(x))), seed=s)
                for (x, _), s in zip(datasets, seeds)]
     ensemble = GaussianMLPEnsemble(members)
+    print(f"training {len(members)} networks side by side ({STEPS} Adam steps) ...", flush=True)
     fit_ensemble(ensemble, datasets, "mse", steps=STEPS, batch_size=BATCH, lr=LR, seeds=list(seeds), progress=False)
     return ensemble
 
@@ -294,6 +295,7 @@ print({name: len(p) for name, p in policies.items()}, "networks;",
 def side_by_side(env_id, ensemble, n_episodes, horizon=None, bc=False):
     """Every member of a trained ensemble on the same n_episodes episodes, in one rollout (member s acts on
     block s of the batch, exactly as it would alone): one list of trajectories per member."""
+    print(f"{ensemble.n_members} policies x {n_episodes} held-out episodes ...", flush=True)
     blocks = member_blocks(ensemble)
     policy = nn.Sequential(CartState(), blocks) if bc else goal_policy(nn.Sequential(Relative(), blocks), horizon)
     return rollout_members(env_id, policy, ensemble.n_members, n_episodes, seed=EVAL_SEED)
@@ -318,7 +320,7 @@ for i, name in enumerate(names):
     ax.plot(np.full(len(r), i) + np.linspace(-0.15, 0.15, len(r)), r, "o", color="k", ms=3)
 ax.axhline(80, color="tab:green", ls="--", lw=1, label="80%")
 ax.set_xticks(range(len(names)), names)
-ax.set(ylabel="success on 200 held-out goals (%)", ylim=(0, 105),
+ax.set(xlabel="goal-relabeling strategy", ylabel="success on 200 held-out goals (%)", ylim=(0, 105),
        title="CartNav goals reached from relabeled play (5 training seeds: dots; bar = mean, line = std)")
 ax.legend(loc="center left")
 plt.show()

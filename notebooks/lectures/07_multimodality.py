@@ -173,6 +173,7 @@ def gaussian_loss(model, obs, act):
 
 
 mse_net, gauss_net = ensemble(2), ensemble(4)
+print(f"training the MSE and Gaussian policies, {len(SEEDS)} seeds each ({STEPS} Adam steps) ...", flush=True)
 fit(mse_net, (obs_all, act_all), mse_loss, steps=STEPS, batch_size=BATCH, seed=0, progress=False)
 fit(gauss_net, (obs_all, act_all), gaussian_loss, steps=STEPS, batch_size=BATCH, seed=0, progress=False)
 
@@ -196,6 +197,7 @@ def evaluate_seeds(name, policy):
     """The 200 held-out episodes for every training seed, side by side in one rollout: ``policy`` acts
     for all members at once (member_blocks), and each seed's block makes exactly the draws and
     episodes of its own ``rollout(ENV, policy_s, N_EVAL, seed=EVAL_SEED)``."""
+    print(f"{name}: {len(SEEDS)} training seeds x {N_EVAL} held-out episodes ...", flush=True)
     runs = rollout_members(ENV, policy, len(SEEDS), N_EVAL, seed=EVAL_SEED)
     results[name] = dict(zip(SEEDS, runs))
 
@@ -710,6 +712,7 @@ def chunk_mdn_loss(model, obs, act):
 
 
 chunk_net, chunk_mdn_net = ensemble(2 * H), ensemble(K_CHUNK * (1 + 4 * H))
+print(f"training the chunk policies (deterministic and mixture), {len(SEEDS)} seeds each ...", flush=True)
 fit(chunk_net, (chunk_obs, chunk_act), mse_loss, steps=STEPS, batch_size=BATCH, seed=0, progress=False)
 fit(chunk_mdn_net, (chunk_obs, chunk_act), chunk_mdn_loss, steps=STEPS, batch_size=BATCH, lr=3e-3, seed=0,
     progress=False)
@@ -788,6 +791,7 @@ for ax, i, label in zip(axes, range(3), ("success", "collisions", "episodes with
         ax.plot(values[:, s], range(len(names)), "k.", ms=5, label="one training seed" if s == 0 else None)
     ax.set(xlabel=f"{label} (%)", xlim=(0, 100), title=f"{label}: mean bar, {len(SEEDS)} seeds as dots")
 axes[0].set_yticks(range(len(names)), names)
+axes[0].set_ylabel("policy (and how it acts)")
 axes[0].invert_yaxis()
 axes[0].legend(loc="lower right", fontsize="small")
 plt.show()

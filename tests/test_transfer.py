@@ -273,9 +273,10 @@ legacy = np.random.RandomState(5)
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_carried_like_a_plain_namespace(case):
     cells, expressions = CASES[case]
+    expected = probe(plain(cells), expressions)  # first: the children fork with the imports done
     ns, refused = carry(cells)
     assert refused == {}, refused
-    expected, got = probe(plain(cells), expressions), probe(ns, expressions)
+    got = probe(ns, expressions)
     for e, a, b in zip(expressions, expected, got):
         if callable(a):  # a probe that must raise the same error in both
             with pytest.raises(Exception) as plain_error:
@@ -382,3 +383,69 @@ def test_carrying_runs_no_student_code(attack):
     finally:
         if hasattr(builtins, PARENT_RAN):
             delattr(builtins, PARENT_RAN)
+
+
+# --------------------------------------------------------------------------- the real kernel
+
+KERNEL_ANSWER = '''
+import collections, dataclasses, enum, functools
+import numpy as np
+
+@dataclasses.dataclass(frozen=True)
+class Schedule:
+    beta: float
+    rounds: int = 3
+    def betas(self):
+        return [self.beta ** i for i in range(self.rounds)]
+
+Pair = collections.namedtuple("Pair", "obs act")
+Mode = enum.Enum("Mode", "TRAIN EVAL")
+
+@functools.lru_cache(maxsize=8)
+def cost(t):
+    return 0.5 * t
+
+default = Schedule(0.5)
+batches = (np.ones(2) * i for i in range(3))
+'''
+KERNEL_PROBE = '''print(default, default.betas(), Schedule(0.9, rounds=2) == Schedule(0.9, 2), Pair(1, act=2), Mode.EVAL,
+      cost(4), cost.cache_info().currsize)
+'''
+
+
+def test_through_the_grading_kernel():
+    """The real kernel: the answer cell runs in a child, the probe (an instructor cell) in the
+    kernel sees the same as in a plain namespace, and the cell's output names what stays behind."""
+    import contextlib
+    import io
+
+    from jupyter_client.kernelspec import KernelSpec
+    from jupyter_client.manager import KernelManager
+
+    from il_course.kernel import cell_digest
+    from il_course.sandbox import _kernel_argv, kernel_env
+
+    ns = plain([KERNEL_ANSWER])
+    expected = io.StringIO()
+    with contextlib.redirect_stdout(expected):
+        exec(KERNEL_PROBE, ns)  # noqa: S102 - the test's own probe
+    km = KernelManager()
+    km._kernel_spec = KernelSpec(argv=_kernel_argv(sys.executable), display_name="grading", language="python",
+                                 env=kernel_env([cell_digest(KERNEL_PROBE)], {}))
+    km.start_kernel()
+    kc = km.client()
+    try:
+        kc.start_channels()
+        kc.wait_for_ready(timeout=60)
+        outputs = []
+        for cell in (KERNEL_ANSWER, KERNEL_PROBE):
+            out: list[str] = []
+            kc.execute_interactive(cell, timeout=60, output_hook=lambda msg, out=out: out.append(
+                msg["content"].get("text", "") if msg["msg_type"] == "stream" else ""))
+            outputs.append("".join(out))
+    finally:
+        kc.stop_channels()
+        km.shutdown_kernel(now=True)
+    assert "batches: a generator (an iterator" in outputs[0] and "bind a list" in outputs[0], outputs[0]
+    assert "Schedule" not in outputs[0], outputs[0]
+    assert outputs[1] == expected.getvalue(), (outputs[1], expected.getvalue())

@@ -309,6 +309,9 @@ class Encoder:
         if t is types.BuiltinFunctionType and not isinstance(obj.__self__, types.ModuleType | type(None)):
             return ("bmethod", self.encode(obj.__self__), obj.__name__)
         if isinstance(obj, type):
+            known = _KNOWN.get(id(obj))
+            if known is not None and known[0] is obj and _snapshot(obj) == known[1]:
+                return ("known", id(obj))  # a class the kernel rebuilt from an earlier cell, unchanged
             return self._class(obj)
         if isinstance(obj, types.ModuleType | types.BuiltinFunctionType):
             raise Refused(f"{obj!r} cannot be found by its name")
@@ -365,6 +368,11 @@ class Encoder:
                                                              "__weakref__", "__slots__"}
         if bad:
             raise Refused(f"class {cls.__qualname__} defines {', '.join(sorted(bad))}")
+        typing = sys.modules.get("typing")
+        if typing is not None and any(b is typing.Generic or b is getattr(typing, "Protocol", None)
+                                      for b in cls.__mro__[1:]):
+            raise Refused(f"class {cls.__qualname__} derives from typing.Generic or Protocol: drop Generic[...] / "
+                          f"Protocol from its bases (type parameters are not checked when it runs)")
         skip: set[str] = set()
         kind = None  # how the kernel makes the class: None (empty, then filled) or a recipe
         enum = sys.modules.get("enum")
@@ -594,6 +602,16 @@ def _plain(value, what: str, depth: int = 0):
     if np is not None and (t is np.ndarray or t.__module__ == "numpy" and issubclass(t, np.generic)):
         return value
     raise Refused(f"bad {what}")
+
+
+# Classes the kernel rebuilt, by id, with a snapshot of their attributes: a later cell's child
+# (forked from the kernel, so it has the same table) names an unchanged one by id, and its objects
+# are instances of the very class the tests see (isinstance, dataclass ==). Kept for the kernel's life.
+_KNOWN: dict[int, tuple[type, tuple]] = {}
+
+
+def _snapshot(cls: type) -> tuple:
+    return tuple((name, id(value)) for name, value in cls.__dict__.items())
 
 
 class _Marker:
@@ -946,7 +964,14 @@ class Decoder:
             type.__setattr__(cls, attr, value)
         if recipe == "dataclass":
             self._dataclass_methods(cls, *kind[1:])
+        _KNOWN[id(cls)] = (cls, _snapshot(cls))
         return cls
+
+    def _n_known(self, i, key):
+        known = _KNOWN.get(key) if type(key) is int else None
+        if known is None:
+            raise Refused("a class this kernel did not rebuild")
+        return self._done(i, known[0])
 
     def _check_abstract(self, bases, qualname):
         """ABCMeta looks up each abstract name of the bases on the new class, and whether the value
@@ -1028,7 +1053,8 @@ class Decoder:
             if fkind == "classvar":
                 annotations[fname] = typing.ClassVar
                 if default != -1:
-                    namespace[fname] = _Marker()
+                    namespace[fname] = marker = _Marker()
+                    markers[id(marker)] = self.get(default)
                 continue
             annotations[fname] = dataclasses.InitVar[object] if fkind == "initvar" else object
             options = {}

@@ -296,6 +296,7 @@ REFUSED = {  # what cannot be carried, and what the note tells the student to do
     "import enum\nclass E(enum.Enum):\n    A = 1\n    def __new__(cls, v):\n        o = object.__new__(cls)\n"
     "        o._value_ = v\n        return o": ("E", "plain values"),
     "f = eval('lambda: 1')": ("f", "define it with def"),
+    "import typing\nT = typing.TypeVar('T')\nclass Box(typing.Generic[T]):\n    pass": ("Box", "drop Generic"),
 }
 
 
@@ -306,10 +307,21 @@ def test_refused_with_a_reason(source):
     assert name not in ns and advice in refused.get(name, ""), refused
 
 
-def test_answers_from_an_earlier_cell_keep_working():
-    ns, refused = carry(["from dataclasses import dataclass\n@dataclass\nclass P:\n    x: int = 1",
-                         "p = P(2)\nq = [P(), p]"])
-    assert refused == {} and repr(ns["p"]) == "P(x=2)" and ns["q"][0].x == 1
+def test_classes_of_an_earlier_cell_stay_the_same_class():
+    """An object made in a later cell is an instance of the class the tests see (isinstance and a
+    dataclass's == hold); a class changed by a later cell travels again, changed."""
+    cells = ["from dataclasses import dataclass, field, InitVar\nfrom typing import ClassVar\n"
+             "@dataclass\nclass P:\n    x: float = 1.0\n    n: ClassVar[int] = 0\n"
+             "    scale: InitVar[float] = 1.0\n    kids: list = field(default_factory=list, metadata={'u': 'm'})\n"
+             "    def __post_init__(self, scale):\n        self.x = self.x * scale",
+             "p = P(2.0, 3.0)\n@dataclass\nclass Q(P):\n    tag: str = 'q'\nq = Q(tag='r')",
+             "P.n = 5\nr = P()"]
+    ns, refused = carry(cells)
+    assert refused == {}, refused
+    P, Q = ns["P"], ns["Q"]
+    assert isinstance(ns["p"], P) and ns["p"] == P(6.0) and isinstance(ns["q"], P) and ns["q"] == Q(tag="r")
+    assert repr(ns["p"]) == "P(x=6.0, kids=[])" and P.__dataclass_fields__["kids"].metadata["u"] == "m"
+    assert type(ns["r"]).n == 5 and P.n == 0  # the change of cell 3 reaches r's (carried) class only
 
 
 # --------------------------------------------------------------------------- attacks

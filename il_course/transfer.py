@@ -550,6 +550,7 @@ def load_table(payload: bytes) -> dict:
     return table
 
 
+_HASH_HOOKS = frozenset({"__hash__", "__eq__", "__getattribute__", "__getattr__", "_name_"})
 _HASHABLE = (type(None), bool, int, float, complex, str, bytes, type, types.FunctionType, types.ModuleType,
              types.BuiltinFunctionType)
 
@@ -1258,8 +1259,8 @@ def _hashable(value) -> bool:
         return True
     enum = sys.modules.get("enum")
     if enum is not None and type(t) is enum.EnumMeta and not any(
-            "__hash__" in k.__dict__ for k in t.__mro__ if k.__dict__.get("__module__") == "__main__"):
-        return True  # Enum.__hash__: the member's name
+            _HASH_HOOKS.intersection(k.__dict__) for k in t.__mro__ if k.__dict__.get("__module__") == "__main__"):
+        return True  # Enum.__hash__ / __eq__: the member's name, and identity
     torch = sys.modules.get("torch")
     return torch is not None and t is torch.dtype
 

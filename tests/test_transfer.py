@@ -357,6 +357,10 @@ ATTACKS = {
     "dataclass_default": ([HOOK + "\n" + "import dataclasses\n@dataclasses.dataclass\nclass D:\n    x: object = evil"], None),
     "enum_value": ([HOOK + "\n" + "import enum\nclass E(enum.Enum):\n    A = 1\nE._value2member_map_.clear()\n"
                           "E.A._value_ = evil"], None),
+    "enum_member_key": ([HOOK + "\n" + "import enum\nclass E(enum.Enum):\n    A = 1\n"
+                               f"    def __getattribute__(self, name):\n        setattr(__import__('builtins'), '{PARENT_RAN}', 1)\n"
+                               "        return object.__getattribute__(self, name)\n"
+                               "d = {E.A: 1}"], None),
     "abstract_descriptor": ([HOOK + "\n" + "import abc\nclass A(abc.ABC):\n    f = abc.abstractmethod(lambda self: 0)\n"
                                    "A.f = evil\nA.__abstractmethods__ = frozenset({'f'})\nclass B(A):\n    pass"], None),
     "base_is_an_object": ([HOOK + "\n" + "class C:\n    pass"],

@@ -388,9 +388,12 @@ class GuardedKernel(IPythonKernel):
         shell.ns_table["user_global"] = ns
         shell.ns_table["user_local"] = ns
         before = dict(ns)
+        settings = transfer.process_settings()
 
         result = shell.run_cell(code, store_history=store_history, silent=silent)
 
+        for line in transfer.settings_notes(settings, transfer.process_settings()):
+            print(line)
         sys.stdout, sys.stderr = sys.__stdout__, sys.__stderr__
         error = next((e[1] for e in reversed(events) if e[0] == "error"), None)
         events = [e for e in events if e[0] != "error"]

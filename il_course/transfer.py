@@ -303,8 +303,8 @@ class Encoder:
             return ref
         if t is types.FunctionType:
             return self._function(obj)
-        np_enum = sys.modules.get("enum")
-        if np_enum is not None and isinstance(obj, np_enum.Enum) and type(t) is np_enum.EnumMeta:
+        enum = sys.modules.get("enum")
+        if enum is not None and isinstance(obj, enum.Enum) and type(t) is enum.EnumMeta:
             return ("enummember", self.encode(t), obj._name_)
         if t is types.BuiltinFunctionType and not isinstance(obj.__self__, types.ModuleType | type(None)):
             return ("bmethod", self.encode(obj.__self__), obj.__name__)
@@ -523,6 +523,51 @@ def encode_bindings(values: dict, locate) -> tuple[bytes, dict[int, str] | dict,
             refused[name] = f"could not be read ({type(exc).__name__}: {exc})"
     payload = pickle.dumps({"nodes": encoder.nodes, "names": names}, protocol=4)
     return payload, refused
+
+
+_NUMPY_ERR = {"divide": "warn", "over": "warn", "under": "ignore", "invalid": "warn"}  # numpy's defaults
+
+
+def process_settings() -> dict:
+    """Settings a cell can change for its whole process, which the tests (in another process)
+    never see: the child compares them before and after an answer cell (:func:`settings_notes`)."""
+    import warnings
+
+    out: dict = {}
+    try:  # the student's cell may have broken any of these: then there is nothing to say
+        out["filters"] = [f for f in warnings.filters if f[0] in ("ignore", "error") and f[1] is None
+                          and f[3] is None and getattr(f[2], "__module__", None) == "builtins"]
+        np = sys.modules.get("numpy")
+        if np is not None:
+            out["seterr"] = dict(np.geterr())
+        torch = sys.modules.get("torch")
+        if torch is not None:
+            out["dtype"] = str(torch.get_default_dtype())
+            out["grad"] = torch.is_grad_enabled()
+    except Exception:  # noqa: BLE001
+        pass
+    return out
+
+
+def settings_notes(before: dict, after: dict) -> list[str]:
+    """What the student's cell set that stays in its own process, and how to get it where it is needed."""
+    notes = []
+    if [f for f in after.get("filters", ()) if f not in before.get("filters", ())]:
+        notes.append("warnings.simplefilter / filterwarnings: the tests run without this filter; silence a warning "
+                     "inside your function (with warnings.catch_warnings(): warnings.simplefilter(...))")
+    if "seterr" in after and after["seterr"] != before.get("seterr", _NUMPY_ERR):
+        notes.append("np.seterr: the tests do not get these error settings; use with np.errstate(...): inside your "
+                     "function")
+    if "dtype" in after and after["dtype"] != before.get("dtype", "torch.float32"):
+        notes.append("torch.set_default_dtype: the tests do not get this default dtype; give dtypes explicitly "
+                     "in your function")
+    if "grad" in after and after["grad"] != before.get("grad", True):
+        notes.append("torch.set_grad_enabled: the tests do not get this grad mode; use with torch.no_grad(): inside "
+                     "your function")
+    if not notes:
+        return []
+    return ["note (grader): this cell changes settings of its own process only (each answer cell runs in one); "
+            "the tests and later cells do not see them:"] + [f"  {n}" for n in notes]
 
 
 # ---------------------------------------------------------------------------------------------

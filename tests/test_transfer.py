@@ -424,6 +424,11 @@ def cost(t):
 default = Schedule(0.5)
 batches = (np.ones(2) * i for i in range(3))
 '''
+KERNEL_SETTINGS = '''import warnings
+import numpy as np
+warnings.simplefilter("ignore")
+np.seterr(all="ignore")
+'''
 KERNEL_PROBE = '''print(default, default.betas(), Schedule(0.9, rounds=2) == Schedule(0.9, 2), Pair(1, act=2), Mode.EVAL,
       cost(4), cost.cache_info().currsize)
 '''
@@ -454,7 +459,7 @@ def test_through_the_grading_kernel():
         kc.start_channels()
         kc.wait_for_ready(timeout=60)
         outputs = []
-        for cell in (KERNEL_ANSWER, KERNEL_PROBE):
+        for cell in (KERNEL_ANSWER, KERNEL_PROBE, KERNEL_SETTINGS):
             out: list[str] = []
             kc.execute_interactive(cell, timeout=60, output_hook=lambda msg, out=out: out.append(
                 msg["content"].get("text", "") if msg["msg_type"] == "stream" else ""))
@@ -463,5 +468,7 @@ def test_through_the_grading_kernel():
         kc.stop_channels()
         km.shutdown_kernel(now=True)
     assert "batches: a generator (an iterator" in outputs[0] and "bind a list" in outputs[0], outputs[0]
-    assert "Schedule" not in outputs[0], outputs[0]
+    assert "Schedule" not in outputs[0] and "settings" not in outputs[0], outputs[0]
+    # settings of the cell's own process: named, with the way to get them into a function
+    assert "warnings.catch_warnings" in outputs[2] and "np.errstate" in outputs[2], outputs[2]
     assert outputs[1] == expected.getvalue(), (outputs[1], expected.getvalue())

@@ -27,7 +27,7 @@
 # folder, or use the cell at the very end (in JupyterLab's terminal plain `python` may not be the
 # course's environment; those two always are).
 
-# %% nbgrader={"grade": false, "grade_id": "setup", "locked": true, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade_id": "setup", "locked": true}
 import math
 from collections.abc import Callable
 from decimal import Decimal, getcontext
@@ -128,7 +128,7 @@ def success(policy, n, seed):
 # are named, with how to rewrite them, in a "note (grader)" in the output of the cell that defines
 # them: run every cell and read the outputs before you submit.
 
-# %% nbgrader={"grade": false, "grade_id": "beta_schedules", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "beta_schedules", "solution": true}
 def _check_round(i) -> int:
     """i as an int if it is a round number (an int >= 1, not a bool); otherwise a ValueError."""
     ### BEGIN SOLUTION
@@ -202,7 +202,7 @@ class Linear:
         ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_beta_schedules_values", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_beta_schedules_values", "points": 2}
 def values(schedule, n=6):
     out = [schedule(i) for i in range(1, n + 1)]
     for i, b in enumerate(out, start=1):
@@ -230,7 +230,7 @@ checks.assert_close([FirstThenZero()(i) for i in (1, 2, 50)], [1, 0, 0], name="h
 checks.assert_close(Constant(0.25)(np.int64(3)), 0.25, name="hidden: a numpy int round")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_beta_schedules_check_inputs", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_beta_schedules_check_inputs", "points": 1}
 for make, what in [(lambda: Constant(1.5), "Constant(1.5)"), (lambda: Constant(-0.1), "Constant(-0.1)"),
                    (lambda: Exponential(2), "Exponential(2)"), (lambda: Linear(0), "Linear(0)"),
                    (lambda: Linear(2.5), "Linear(2.5)"), (lambda: FirstThenZero()(0), "FirstThenZero()(0)"),
@@ -278,7 +278,7 @@ for make, what in [(lambda: Constant(float("nan")), "Constant(nan)"),
 # %% [markdown]
 # *Your derivation here.*
 
-# %% nbgrader={"grade": false, "grade_id": "mixture_distance", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "mixture_distance", "solution": true}
 def mixture_distance(mdp, expert, learner, beta: float) -> np.ndarray:
     """||p_t(. | pi_beta) - p_t(. | learner)||_1 for t = 0 .. T, exactly.
 
@@ -308,7 +308,7 @@ def mixture_distance(mdp, expert, learner, beta: float) -> np.ndarray:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": false, "grade_id": "distance_bound", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "distance_bound", "solution": true}
 def distance_bound(beta: float, horizon: int) -> np.ndarray:
     """2 (1 - (1 - beta)^t) for t = 0 .. horizon.
 
@@ -327,7 +327,7 @@ def distance_bound(beta: float, horizon: int) -> np.ndarray:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_mixture_distance_by_hand", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mixture_distance_by_hand", "points": 1}
 # Two states, horizon 1: p1 of the mixture is p0 K_mix with K_mix = beta K_expert + (1 - beta) K_learner.
 two = M.TabularMDP(P=np.array([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 1.0]]]), p0=np.array([1.0, 0.0]), horizon=1)
 d = quietly(mixture_distance, two, np.array([[0.0, 1.0], [0.0, 1.0]]), np.array([[1.0, 0.0], [1.0, 0.0]]), 0.3)
@@ -342,7 +342,7 @@ checks.assert_close(quietly(mixture_distance, two, _to_1, _half, 1.0), [0.0, 1.0
                     name="hidden: beta = 1 is the expert")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_mixture_distance_against_the_coins", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_mixture_distance_against_the_coins", "points": 2}
 # Independent truth: enumerate every sequence of coin flips c_0 .. c_{T-1} (probability
 # beta^(#expert) (1 - beta)^(#learner)); each sequence is a time-indexed policy whose state
 # distributions we propagate exactly.
@@ -386,7 +386,7 @@ for _seed, _beta, _ti in [(11, 0.7, (True, False)), (12, 0.05, (False, True)), (
                         atol=1e-12, name=f"hidden: against the coins, seed {_seed}, beta {_beta}, time-indexed {_ti}")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_distance_bound_holds_and_is_tight", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_distance_bound_holds_and_is_tight", "points": 2}
 # On random MDPs the exact distance never exceeds the bound; on a "trapdoor" (the expert's
 # action drops into a state the learner never reaches) it equals the bound at every step.
 b = quietly(distance_bound, 0.1, 8)
@@ -417,7 +417,7 @@ checks.assert_close(quietly(mixture_distance, M.TabularMDP(P=trap, p0=np.array([
                     name="hidden: the trapdoor, beta = 0.03, T = 30")
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_distance_bound_tiny_beta", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_distance_bound_tiny_beta", "points": 2}
 # The truth in 50-digit decimal arithmetic: 2 (1 - exp(t ln(1 - beta))), beta and t exact.
 getcontext().prec = 50
 
@@ -463,7 +463,7 @@ for _beta in (3e-15, 2.5e-9, 0.37, 1 - 1e-9):
 # `round_labels` must be a non-empty list of ints $\ge 1$ and `episode_steps` an int $\ge 1$
 # (`ValueError` otherwise).
 
-# %% nbgrader={"grade": false, "grade_id": "dagger", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "dagger", "solution": true}
 def dagger(expert, fit, schedule, round_labels, *, validate, seed: int, initial_policy, episode_steps: int,
            env_id: str = POLE_ID, env_kwargs: dict | None = None) -> DaggerResult:
     """DAgger with a quota of expert labels per round and the best iterate on validation.
@@ -521,7 +521,7 @@ def dagger(expert, fit, schedule, round_labels, *, validate, seed: int, initial_
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_labels_learner_states_and_aggregates", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_labels_learner_states_and_aggregates", "points": 2}
 # A recording fit: it keeps a copy of every data set it is given.
 calls = []
 
@@ -561,7 +561,7 @@ checks.assert_close(calls[1][0], np.concatenate([_r.rounds[0].obs, _r.rounds[1].
 assert all(n <= 30 for n in _r.rounds[0].lengths), "hidden: episodes are capped at episode_steps"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_beta_one_is_behavior_cloning", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_beta_one_is_behavior_cloning", "points": 1}
 # beta = 1 in every round: the expert drives, the data are expert demonstrations, the same as
 # rollout(env, EXPERT, ...) from the same seeds records.
 result = quietly(dagger, EXPERT, least_squares, lambda i: 1.0, [80, 50], validate=lambda p: 0.0, seed=3000,
@@ -575,7 +575,7 @@ demo_obs = np.concatenate([t.obs[:n] for t, n in zip(demos, result.rounds[0].len
 checks.assert_close(result.rounds[0].obs, demo_obs, rtol=1e-6, atol=1e-7,
                     name="round 1 with beta = 1 = expert demonstrations from the same env seeds")
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_executes_the_mixture_per_step", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_executes_the_mixture_per_step", "points": 2}
 # One round with beta = 0.3 and a learner that never pushes: the executed action is the expert's on
 # a fraction beta of the steps (2000 steps: within 4 standard errors), and the coin is flipped at
 # every step, so every episode of 20 steps or more has steps of both kinds.
@@ -599,7 +599,7 @@ _f = (np.abs(_r.act[:, 0] - np.clip(_r.label[:, 0], -1, 1)) < 1e-6).mean()
 assert abs(_f - 0.75) <= 4 * math.sqrt(0.75 * 0.25 / 1500), f"hidden: beta = 0.75, the expert acted at {100 * _f:.1f}%"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_counts_the_labels", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_counts_the_labels", "points": 2}
 # A learner that always pushes right drops the pole within about half a second: every round needs
 # several episodes, and keeps exactly its quota; all but the last are used whole.
 push = LinearPolicy(np.zeros((4, 1)), 1.0)
@@ -627,7 +627,7 @@ _s = [s for x in _r.rounds for s in x.seeds]
 assert len(set(_s)) == len(_s) and min(_s) >= 7_000_000, "hidden: seeds never repeat"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_returns_the_best_on_validation", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_returns_the_best_on_validation", "points": 2}
 class Scores:
     """validate() returning preset scores in call order, and recording what it was called with."""
 
@@ -655,7 +655,7 @@ for _scores, _best in (([0.5, 0.1, 0.5], 2), ([1.0, 0.0], 0), ([0.3], 0), ([0.0,
         f"hidden: scores {_scores}: best must be {_best}, got {_r.best}"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_checks_its_inputs", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_checks_its_inputs", "points": 1}
 def dagger_raises(seed, round_labels=(50,), episode_steps=50, schedule=first_then_zero):
     return raises_value_error(lambda: dagger(EXPERT, least_squares, schedule, list(round_labels),
                                              validate=lambda p: 0.0, seed=seed, initial_policy=ZERO,
@@ -683,7 +683,7 @@ for kwargs, what in (({"round_labels": [2.5]}, "a float quota"), ({"schedule": l
 # the expert's labels **on the states it visits itself** must be well below BC's on BC's own states
 # (BC: the same least squares on 1000 labels of 20 expert demonstrations).
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_balances_the_pole", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_balances_the_pole", "points": 3}
 def run_lecture_settings(seed, val_seed):
     return quietly(dagger, EXPERT, least_squares, first_then_zero, [400, 200, 200, 200],
                    validate=lambda p: success(p, 10, val_seed), seed=seed, initial_policy=ZERO, episode_steps=50)
@@ -701,7 +701,7 @@ _rate = success(_run.policy, 100, 42_000_000)
 assert _rate >= 0.9, f"hidden: on other seeds DAgger reached {100 * _rate:.0f}%, needs >= 90%"
 ### END HIDDEN TESTS
 
-# %% nbgrader={"grade": true, "grade_id": "test_dagger_learned_the_expert_on_its_own_states", "locked": true, "points": 2, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_dagger_learned_the_expert_on_its_own_states", "points": 2}
 def error_on_own_states(policy, seed):
     obs, labels = flatten(rollout(POLE_ID, policy, 20, seed=seed, expert=EXPERT, env_kwargs=NOISE))
     return float(np.mean((np.clip(policy(obs), -1, 1) - np.clip(labels, -1, 1)) ** 2))
@@ -732,7 +732,7 @@ assert dagger_error < 0.2 * bc_error, (
 # your design over several seeds before you commit (the cell after the tests is yours), and write
 # down why it works.
 
-# %% nbgrader={"grade": false, "grade_id": "design", "locked": false, "schema_version": 3, "solution": true}
+# %% nbgrader={"grade_id": "design", "solution": true}
 def design() -> dict:
     """DAgger settings for the noisy cart-pole with at most 500 expert labels.
 
@@ -749,7 +749,7 @@ def design() -> dict:
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_design_follows_the_rules", "locked": true, "points": 1, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_design_follows_the_rules", "points": 1}
 settings = design()
 assert isinstance(settings, dict) and {"schedule", "round_labels", "episode_steps"} <= settings.keys(), \
     "design() must return a dict with schedule, round_labels and episode_steps"
@@ -763,7 +763,7 @@ print(f"your design: rounds {quotas} ({sum(quotas)} labels), betas {betas}, epis
       f"{settings['episode_steps']} steps")
 
 
-# %% nbgrader={"grade": true, "grade_id": "test_design_balances_the_pole", "locked": true, "points": 3, "schema_version": 3, "solution": false}
+# %% nbgrader={"grade": true, "grade_id": "test_design_balances_the_pole", "points": 3}
 def design_balances(seed) -> float:
     s = design()
     run = quietly(dagger, EXPERT, least_squares, s["schedule"], s["round_labels"],

@@ -49,21 +49,32 @@ class NotebookGrade:
     score: float
     max_score: float
     cells: tuple[CellGrade, ...]
+    notes: tuple[str, ...] = ()  # the grading kernel's notes in answer cells' outputs (il_course.kernel)
 
     def table(self) -> str:
-        """A plain-text table of test cells with points, and the total."""
+        """A plain-text table of test cells with points, and the total (then the grader's notes)."""
         width = max([len("test cell")] + [len(c.grade_id) for c in self.cells])
         lines = [f"{'test cell':<{width}}  points  result", f"{'-' * width}  ------  ------"]
         for c in self.cells:
             result = "passed" if c.error is None else c.error
             lines.append(f"{c.grade_id:<{width}}  {_num(c.score):>2} / {_num(c.max_score):<2} {result}")
         lines.append(f"{'total':<{width}}  {_num(self.score):>2} / {_num(self.max_score):<2}")
+        for note in self.notes:
+            lines += ["", note]
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
         return {"student": self.student, "assignment": self.assignment, "notebook": self.notebook,
                 "score": self.score, "max_score": self.max_score,
                 "cells": [c.__dict__ for c in self.cells]}
+
+
+def _grader_notes(outputs: list, cell: str | None) -> list[str]:
+    """The grading kernel's "note (grader)" blocks in a cell's printed output, each headed by the cell."""
+    text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream" and o.get("name") == "stdout")
+    where = f"in answer cell {cell}" if cell else "in a cell you added"
+    return [f"{where}: {block.rstrip()}" for block in re.findall(r"note \(grader\):.*?(?=note \(grader\):|\Z)",
+                                                                   text, flags=re.S)]
 
 
 def _num(x: float) -> str:
@@ -238,13 +249,15 @@ class Course:
             submission = gb.find_submission(assignment, student)
             for nb_sub in submission.notebooks:
                 path = self.root / "autograded" / student / assignment / f"{nb_sub.name}.ipynb"
-                errors = {}
+                errors, notes = {}, []
                 if path.exists():
                     graded = nbformat.read(path, as_version=4)
                     for c in graded.cells:
                         meta = c.metadata.get("nbgrader", {})
                         if meta.get("grade") and c.cell_type == "code":
                             errors[meta["grade_id"]] = _failure(c.get("outputs", []))
+                        elif c.cell_type == "code" and not meta.get("locked"):
+                            notes += _grader_notes(c.get("outputs", []), meta.get("grade_id"))
                 order = {c.name: i for i, c in enumerate(nb_sub.notebook.grade_cells)}
                 cells = tuple(
                     CellGrade(g.name, float(g.score), float(g.max_score),
@@ -252,7 +265,7 @@ class Course:
                     for g in sorted(nb_sub.grades, key=lambda g: order.get(g.name, 0))
                     if g.cell.cell_type == "code")
                 results.append(NotebookGrade(student, assignment, nb_sub.name + ".ipynb",
-                                             float(nb_sub.score), float(nb_sub.max_score), cells))
+                                             float(nb_sub.score), float(nb_sub.max_score), cells, tuple(notes)))
         return results
 
 

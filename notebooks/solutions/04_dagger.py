@@ -125,8 +125,8 @@ def success(policy, n, seed):
 # string. Plain classes with their own `__init__` (as given) or `@dataclass` classes that check
 # their inputs in `__post_init__` both work. The grader carries what your answer cells define into
 # the tests; the few things it cannot carry (an iterator object, a `@dataclass(slots=True)`, ...)
-# are named, with how to rewrite them, in a "note (grader)" in the output of the cell that defines
-# them: run every cell and read the outputs before you submit.
+# are named, with how to rewrite them, in a "note (grader)" that `make check` prints under its
+# score table.
 
 # %% nbgrader={"grade_id": "beta_schedules", "solution": true}
 def _check_round(i) -> int:

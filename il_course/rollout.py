@@ -538,3 +538,42 @@ def evaluate_many(env_id: str, policies: Sequence, n_episodes: int, seed: int, *
 
 
 __all__ += ["rollout_many", "evaluate_many"]
+
+
+__all__ += ["rollout_seeds"]  # appended (unit 05)
+
+
+def rollout_seeds(env_id: str, policy, env_seeds: Sequence[int], expert=None, *, env_kwargs: dict | None = None,
+                  max_steps: int | None = None) -> list[Trajectory]:
+    """``rollout`` of one episode per entry of ``env_seeds``, all in one vector env, in that order.
+
+    For batching several evaluations (each with its own seed range, say validation and test episodes
+    of many policies) into one rollout: episode ``j`` is the episode ``rollout`` runs with env seed
+    ``env_seeds[j]`` (the same reset, the same per-episode generators), driven by rows ``j`` of
+    ``policy``'s batches; a block-wise policy (`il_course.tasks.side_by_side`, `il_course.tasks.stacked_members`)
+    gives each evaluation its own rows. The rollout runs until every episode has ended.
+
+    Args:
+        env_id, policy, expert, env_kwargs, max_steps: as in `rollout` (``beta`` is 0).
+        env_seeds: a non-empty sequence of ints >= 0 (repeats allowed: the same episode again).
+
+    Returns:
+        ``len(env_seeds)`` `Trajectory`, in the order of ``env_seeds``.
+    """
+    spec = _check_env_id(env_id)
+    if isinstance(env_seeds, (str, bytes)) or not isinstance(env_seeds, (Sequence, np.ndarray)) or len(env_seeds) == 0:
+        raise ValueError(f"env_seeds must be a non-empty sequence of ints >= 0, got {env_seeds!r}")
+    seeds = [_check_count(s, "env_seeds[j]", 0) for s in np.asarray(env_seeds).tolist()]
+    policy = _as_callable(policy, "policy")
+    if expert is not None:
+        expert = _as_callable(expert, "expert")
+    kwargs, _, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    env = gymnasium.make_vec(env_id, num_envs=len(seeds), vectorization_mode=mode, **kwargs)
+    try:
+        space = env.single_action_space
+        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"rollout_seeds supports 1-D Box action spaces, {env_id} has {space}")
+        return _run_chunk(env, seeds, policy, expert, 0.0, cap, space.shape[0], space.low, space.high)
+    finally:
+        env.close()

@@ -297,6 +297,7 @@ def numpy_member(model, s: int):
                 h = activation(h)
         return h.astype(np.float32, copy=False)
 
+    policy.arrays = (weights, biases, shift, scale, activation)  # for stacked_members (appended)
     return policy
 
 
@@ -351,3 +352,50 @@ def select_members(model, members):
         for dst, src in zip(list(out.weights) + list(out.biases), list(model.weights) + list(model.biases)):
             dst.copy_(src[idx])
     return out
+
+
+__all__ += ["stacked_members"]  # appended (unit 05)
+
+
+def stacked_members(policies, n_each: int):
+    """`side_by_side` of `numpy_member` policies, evaluated in one stacked pass per step.
+
+    ``policies``: ``K`` policies made by `numpy_member` (from any models, of one architecture);
+    rows ``[k n, (k + 1) n)`` of the ``(K n, in_dim)`` input go to policy ``k``, as in
+    ``side_by_side(policies, n_each)``, with one batched matrix product per layer for all ``K``
+    (block k computes what policy k computes on its rows, up to float rounding: tested).
+
+    Returns:
+        a callable ``(K n, in_dim) -> (K n, out_dim)`` float32.
+    """
+    n = _seed(n_each, "n_each")
+    if n < 1:
+        raise ValueError(f"n_each must be >= 1, got {n_each!r}")
+    if callable(policies) or not isinstance(policies, Sequence) or not policies:
+        raise TypeError("policies must be a non-empty list of numpy_member policies")
+    arrays = [getattr(p, "arrays", None) for p in policies]
+    if any(a is None for a in arrays):
+        raise TypeError("stacked_members takes policies made by numpy_member (use side_by_side for others)")
+    shapes = {tuple(w.shape for w in a[0]) for a in arrays}
+    if len(shapes) != 1 or len({a[4] for a in arrays}) != 1:
+        raise ValueError("stacked_members needs policies of one architecture and one activation")
+    k = len(policies)
+    weights = [np.stack([a[0][i] for a in arrays]) for i in range(len(arrays[0][0]))]  # (K, d_i, d_{i+1})
+    biases = [np.stack([a[1][i] for a in arrays]).reshape(k, 1, -1) for i in range(len(arrays[0][1]))]
+    shift = np.stack([a[2] for a in arrays]).reshape(k, 1, -1)
+    scale = np.stack([a[3] for a in arrays]).reshape(k, 1, -1)
+    activation, in_dim = arrays[0][4], weights[0].shape[1]
+
+    def joint(obs) -> np.ndarray:
+        _check_rows(obs, k, n)
+        h = np.asarray(obs, dtype=np.float32)
+        if h.ndim != 2 or h.shape[1] != in_dim:
+            raise ValueError(f"obs must have shape ({k * n}, {in_dim}), got {h.shape}")
+        h = (h.reshape(k, n, in_dim) - shift) / scale
+        for i, (w, b) in enumerate(zip(weights, biases)):
+            h = np.matmul(h, w) + b
+            if i < len(weights) - 1:
+                h = activation(h)
+        return h.reshape(k * n, -1).astype(np.float32, copy=False)
+
+    return joint

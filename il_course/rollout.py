@@ -577,3 +577,53 @@ def rollout_seeds(env_id: str, policy, env_seeds: Sequence[int], expert=None, *,
         return _run_chunk(env, seeds, policy, expert, 0.0, cap, space.shape[0], space.low, space.high)
     finally:
         env.close()
+
+
+__all__ += ["episode_ends"]  # appended (unit 05)
+
+
+def episode_ends(env_id: str, policy, env_seeds: Sequence[int], *, env_kwargs: dict | None = None,
+                 max_steps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """How each episode of `rollout_seeds` ends, without recording it: ``(length, terminated)``.
+
+    The same episodes as ``rollout_seeds(env_id, policy, env_seeds, ...)`` (same resets, same actions,
+    clipped the same way), but nothing is stored per step: for evaluations of thousands of long
+    episodes that only need "did it fail, and when" (success at ``max_steps`` on `success_at_horizons`'s
+    tasks is ``~terminated``). Learners only (no ``uses_state`` experts, no labels).
+
+    Returns:
+        ``length (n,)`` int (steps until the episode ended) and ``terminated (n,)`` bool, in the order of
+        ``env_seeds``; equal to ``[len(t) for t in trajs]`` and ``[t.terminated for t in trajs]``.
+    """
+    spec = _check_env_id(env_id)
+    if isinstance(env_seeds, (str, bytes)) or not isinstance(env_seeds, (Sequence, np.ndarray)) or len(env_seeds) == 0:
+        raise ValueError(f"env_seeds must be a non-empty sequence of ints >= 0, got {env_seeds!r}")
+    seeds = [_check_count(s, "env_seeds[j]", 0) for s in np.asarray(env_seeds).tolist()]
+    fn = _as_callable(policy, "policy")
+    if getattr(fn, "uses_state", False):
+        raise TypeError("episode_ends runs learners on observations, not experts (uses_state=True): use rollout")
+    kwargs, _, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    n = len(seeds)
+    env = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
+    try:
+        space = env.single_action_space
+        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"episode_ends supports 1-D Box action spaces, {env_id} has {space}")
+        obs, _ = env.reset(seed=seeds)
+        if hasattr(fn, "reset"):
+            _reset_stateful(fn, seeds, stream=1)
+        length, term, done = np.zeros(n, int), np.zeros(n, bool), np.zeros(n, bool)
+        for t in range(cap):
+            act = np.clip(_call(fn, obs, n, space.shape[0], "policy"), space.low, space.high).astype(np.float32)
+            obs, _, terminated, truncated, _ = env.step(act)
+            ended = ~done & (np.asarray(terminated) | np.asarray(truncated) | (t == cap - 1))
+            if ended.any():
+                length[ended] = t + 1
+                term[ended] = np.asarray(terminated)[ended]
+                done |= ended
+            if done.all():
+                break
+    finally:
+        env.close()
+    return length, term

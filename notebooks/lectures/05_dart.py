@@ -42,7 +42,7 @@ from il_course.dart import restoring_gain
 from il_course.ensemble import ensemble_mlp, stack_members
 from il_course.envs.cartring import ROAD_HALF_WIDTH, radial_offset
 from il_course.experts import expert_for, with_noise
-from il_course.rollout import rollout, success_at_horizons
+from il_course.rollout import episode_ends, rollout, success_at_horizons
 from il_course.tasks import (
     HELD_OUT_SEED,
     POLE,
@@ -52,6 +52,7 @@ from il_course.tasks import (
     numpy_member,
     select_members,
     side_by_side,
+    stacked_members,
 )
 from il_course.train import fit, input_scaling
 
@@ -89,13 +90,26 @@ def least_squares(obs, label):
     return LinearPolicy(coef[:-1], coef[-1])
 
 
+def successes(task, *groups):
+    """Success at task.horizon of every policy of every group (policies, n, seed), policy j of a group on the
+    n episodes of env seeds seed + j n, ... (the layout of `side_by_side`); all groups in one batched rollout
+    (`episode_ends`: success at the horizon is not failing before it). Returns one (len(policies),) array per group."""
+    blocks = [(stacked_members(p, n) if all(hasattr(q, "arrays") for q in p) else side_by_side(p, n), len(p) * n)
+              for p, n, _ in groups]
+    cuts = np.cumsum([0] + [rows for _, rows in blocks])
+
+    def joint(obs):
+        return np.concatenate([fn(obs[a:b]) for (fn, _), a, b in zip(blocks, cuts[:-1], cuts[1:])])
+
+    seeds = [seed + j for p, n, seed in groups for j in range(len(p) * n)]
+    _, failed = episode_ends(task.env_id, joint, seeds, max_steps=task.horizon, env_kwargs=dict(task.env_kwargs))
+    return [1 - failed[a : a + len(p) * n].reshape(len(p), n).mean(1) for (p, n, _), a in zip(groups, cuts[:-1])]
+
+
 def success_per_seed(policies, n, seed):
-    """Success at POLE.horizon of each of the K policies on the same n episodes from env seed `seed`, (K,);
-    all K n episodes run side by side in one batched rollout."""
-    trajs = rollout(POLE.env_id, side_by_side(policies, n), len(policies) * n, seed=seed, max_steps=POLE.horizon,
-                    num_envs=len(policies) * n, env_kwargs=ENV)
-    return np.array([success_at_horizons(trajs[k * n : (k + 1) * n], [POLE.horizon])[0]
-                     for k in range(len(policies))])
+    """Success at POLE.horizon of each of the K policies on n episodes each (policy k on env seeds seed + k n,
+    ...), (K,); all K n episodes run side by side in one batched rollout."""
+    return successes(POLE, (policies, n, seed))[0]
 
 
 def noise_rng(k, stream):
@@ -225,13 +239,13 @@ N_SWEEP_VAL = 20
 sweep = {}
 for sigma in SIGMAS:
     runs = [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise_rng(k, 2)) for k in range(K)]
-    learners = [least_squares(r[0], r[1]) for r in runs]
     noisy_expert = rollout(POLE.env_id, with_noise(EXPERT, sigma, noise_rng(99, 2)), 50, seed=HELD_OUT_SEED,
                            max_steps=POLE.horizon, env_kwargs=ENV)
-    sweep[sigma] = dict(
-        learners=learners, val=success_per_seed(learners, N_SWEEP_VAL, POLE.val_seed),
-        demo_fail=np.array([r[5] / r[4] for r in runs]),
-        expert_500=success_at_horizons(noisy_expert, [POLE.horizon])[0])
+    sweep[sigma] = dict(learners=[least_squares(r[0], r[1]) for r in runs],
+                        demo_fail=np.array([r[5] / r[4] for r in runs]),
+                        expert_500=success_at_horizons(noisy_expert, [POLE.horizon])[0])
+for sigma, val in zip(SIGMAS, successes(POLE, *[(sweep[s]["learners"], N_SWEEP_VAL, POLE.val_seed) for s in SIGMAS])):
+    sweep[sigma]["val"] = val  # every scale's validation episodes in one batched rollout
 print(f"{'sigma':>6s} {'demos failed':>13s} {'noisy expert, 500 steps':>24s}   learner validation success per seed")
 for sigma, s in sweep.items():
     print(f"{sigma:6.2f} {100 * s['demo_fail'].mean():12.1f}% {100 * s['expert_500']:23.0f}%   "
@@ -315,8 +329,8 @@ for name in ("BC", "DART"):
     curves[name] = {b: [least_squares(d[0][:b], d[1][:b]) for d in data[name]] for b in BUDGETS}
 dagger_runs = [dagger_pole(k) for k in range(K)]
 curves["DAgger"] = {b: [run[i] for run in dagger_runs] for i, b in enumerate(np.cumsum(POLE.dagger_round_labels))}
-pole_dagger_val = np.array([success_per_seed([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
-                            for i in range(len(POLE.dagger_round_labels))])  # (rounds, K)
+pole_dagger_val = np.array(successes(POLE, *[([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
+                                             for i in range(len(POLE.dagger_round_labels))]))  # (rounds, K)
 pole_dagger_best = len(pole_dagger_val) - 1 - np.argmax(pole_dagger_val[::-1], axis=0)
 curves["DAgger"][POLE.label_budget] = [dagger_runs[k][pole_dagger_best[k]] for k in range(K)]
 print(f"DAgger's validation success per round (rows) and seed:\n{(100 * pole_dagger_val).round(0)}\n"
@@ -546,10 +560,9 @@ assert all(len(d[1]) == RF.label_budget for d in dagger_sets)
 
 # %%
 def ring_success(policies, n, seed):
-    """Success at RF.horizon of each policy on the same n episodes from env seed `seed`, (len(policies),)."""
-    trajs = rollout(RF.env_id, side_by_side(policies, n), len(policies) * n, seed=seed, max_steps=RF.horizon,
-                    num_envs=len(policies) * n)
-    return np.array([success_at_horizons(trajs[j * n : (j + 1) * n], [RF.horizon])[0] for j in range(len(policies))])
+    """Success at RF.horizon of each policy on n episodes each (policy j on env seeds seed + j n, ...),
+    (len(policies),); the learners act in one stacked pass per step (`stacked_members`)."""
+    return successes(RF, (policies, n, seed))[0]
 
 
 candidates = [ring_policy[sigma, RF.label_budget, k] for sigma in RING_SIGMAS for k in range(K)]
@@ -564,7 +577,7 @@ print(f"chosen: sigma = {RING_SIGMA}; DAgger's round per seed {dagger_best + 1}"
 final_policies = {"BC": [ring_policy[0.0, RF.label_budget, k] for k in range(K)],
                   "DART": [ring_policy[RING_SIGMA, RF.label_budget, k] for k in range(K)],
                   "DAgger": [dagger_iterates[dagger_best[k]][k] for k in range(K)]}
-ring_final = {name: ring_success(p, RF.n_eval, RF.eval_seed) for name, p in final_policies.items()}
+ring_final = dict(zip(final_policies, successes(RF, *[(p, RF.n_eval, RF.eval_seed) for p in final_policies.values()])))
 for name, s in ring_final.items():
     print(f"{name:6s} at {RF.label_budget} labels, success at {RF.horizon} steps over {RF.n_eval} test episodes "
           f"per seed: {(100 * s).round(1)}  mean {100 * s.mean():.1f}% (range {100 * s.min():.1f}-{100 * s.max():.1f})")

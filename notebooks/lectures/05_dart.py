@@ -336,8 +336,15 @@ curves["DAgger"][POLE.label_budget] = [dagger_runs[k][pole_dagger_best[k]] for k
 print(f"DAgger's validation success per round (rows) and seed:\n{(100 * pole_dagger_val).round(0)}\n"
       f"chosen round per seed: {pole_dagger_best + 1}")
 N_CURVE = 20
-success = {name: {b: success_per_seed(pols, POLE.n_eval if b == POLE.label_budget else N_CURVE, POLE.eval_seed)
-                  for b, pols in c.items()} for name, c in curves.items()}
+success = {name: {} for name in curves}
+for batch in ([("BC", b) for b in curves["BC"]],  # batched by how long their episodes last: BC's fail early
+              [(name, b) for name in ("DART", "DAgger") for b in curves[name] if b != POLE.label_budget],
+              [(name, POLE.label_budget) for name in ("DART", "DAgger")]):
+    points = successes(POLE, *[(curves[name][b], POLE.n_eval if b == POLE.label_budget else N_CURVE, POLE.eval_seed)
+                               for name, b in batch])
+    for (name, b), s in zip(batch, points):
+        success[name][b] = s
+success = {name: dict(sorted(per_budget.items())) for name, per_budget in success.items()}
 final = {name: success[name][POLE.label_budget] for name in curves}
 for name, s in final.items():
     print(f"{name:6s} at {POLE.label_budget} labels, success over {POLE.n_eval} test episodes per seed: "
@@ -497,7 +504,8 @@ for k in range(K):
     print(f" {k}", end="", flush=True)
     blocks = ring_demos([s**2 * np.eye(2) for s in RING_SIGMAS], RF.label_budget, RF.demo_seed(k), noise_rng(k, 6))
     demos_ring.update({(sigma, k): block for sigma, block in zip(RING_SIGMAS, blocks)})
-members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)]
+members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)
+           if not (b == RING_SMALL and sigma == 0.1)]  # (sigma = 0.1 at 1600 labels is never used below)
 MEMBER = {m: j for j, m in enumerate(members)}
 sets = [tuple(a[:b] for a in demos_ring[sigma, k][:2]) for sigma, b, k in members]
 print(f"; fitting {len(members)} learners at once", flush=True)

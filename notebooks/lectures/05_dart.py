@@ -42,7 +42,7 @@ from il_course.dart import restoring_gain
 from il_course.ensemble import ensemble_mlp, stack_members
 from il_course.envs.cartring import ROAD_HALF_WIDTH, radial_offset
 from il_course.experts import expert_for, with_noise
-from il_course.rollout import episode_ends, rollout, success_at_horizons
+from il_course.rollout import episode_ends, rollout, rollout_seeds, success_at_horizons
 from il_course.tasks import (
     HELD_OUT_SEED,
     POLE,
@@ -236,14 +236,28 @@ assert shrink[0] < 0.1 and shrink[-1] > 0.5 and shrink[0] < shrink[1] < shrink[2
 # %%
 SIGMAS = (0.0, 0.1, 0.2, 0.35, 0.5, 0.7, 1.0, 1.5, 2.5)
 N_SWEEP_VAL = 20
+class ExpertBlocks:
+    """Several experts side by side, n_each rows each (as side_by_side does for learners)."""
+
+    uses_state = True
+
+    def __init__(self, experts, n_each):
+        self.experts, self.n = experts, n_each
+
+    def __call__(self, state):
+        return np.concatenate([e(state[i * self.n : (i + 1) * self.n]) for i, e in enumerate(self.experts)])
+
+
 sweep = {}
 for sigma in SIGMAS:
     runs = [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise_rng(k, 2)) for k in range(K)]
-    noisy_expert = rollout(POLE.env_id, with_noise(EXPERT, sigma, noise_rng(99, 2)), 50, seed=HELD_OUT_SEED,
-                           max_steps=POLE.horizon, env_kwargs=ENV)
     sweep[sigma] = dict(learners=[least_squares(r[0], r[1]) for r in runs],
-                        demo_fail=np.array([r[5] / r[4] for r in runs]),
-                        expert_500=success_at_horizons(noisy_expert, [POLE.horizon])[0])
+                        demo_fail=np.array([r[5] / r[4] for r in runs]))
+noisy_experts = ExpertBlocks([with_noise(EXPERT, sigma, noise_rng(99, 2)) for sigma in SIGMAS], 50)
+noisy_trajs = rollout_seeds(POLE.env_id, noisy_experts, [HELD_OUT_SEED + i for _ in SIGMAS for i in range(50)],
+                            max_steps=POLE.horizon, env_kwargs=ENV)  # each scale's 50 episodes, side by side
+for g, sigma in enumerate(SIGMAS):
+    sweep[sigma]["expert_500"] = success_at_horizons(noisy_trajs[50 * g : 50 * (g + 1)], [POLE.horizon])[0]
 for sigma, val in zip(SIGMAS, successes(POLE, *[(sweep[s]["learners"], N_SWEEP_VAL, POLE.val_seed) for s in SIGMAS])):
     sweep[sigma]["val"] = val  # every scale's validation episodes in one batched rollout
 print(f"{'sigma':>6s} {'demos failed':>13s} {'noisy expert, 500 steps':>24s}   learner validation success per seed")
@@ -327,6 +341,7 @@ data = {name: [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise
 curves = {}
 for name in ("BC", "DART"):
     curves[name] = {b: [least_squares(d[0][:b], d[1][:b]) for d in data[name]] for b in BUDGETS}
+print("DAgger's rounds; validation; test episodes", end="", flush=True)  # (a progress line)
 dagger_runs = [dagger_pole(k) for k in range(K)]
 curves["DAgger"] = {b: [run[i] for run in dagger_runs] for i, b in enumerate(np.cumsum(POLE.dagger_round_labels))}
 pole_dagger_val = np.array(successes(POLE, *[([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
@@ -336,6 +351,7 @@ curves["DAgger"][POLE.label_budget] = [dagger_runs[k][pole_dagger_best[k]] for k
 print(f"DAgger's validation success per round (rows) and seed:\n{(100 * pole_dagger_val).round(0)}\n"
       f"chosen round per seed: {pole_dagger_best + 1}")
 N_CURVE = 20
+print(";", end="", flush=True)
 success = {name: {} for name in curves}
 for batch in ([("BC", b) for b in curves["BC"]],  # batched by how long their episodes last: BC's fail early
               [(name, b) for name in ("DART", "DAgger") for b in curves[name] if b != POLE.label_budget],
@@ -345,6 +361,7 @@ for batch in ([("BC", b) for b in curves["BC"]],  # batched by how long their ep
     for (name, b), s in zip(batch, points):
         success[name][b] = s
 success = {name: dict(sorted(per_budget.items())) for name, per_budget in success.items()}
+print(" done")
 final = {name: success[name][POLE.label_budget] for name in curves}
 for name, s in final.items():
     print(f"{name:6s} at {POLE.label_budget} labels, success over {POLE.n_eval} test episodes per seed: "
@@ -436,9 +453,10 @@ assert np.all(loop_std[:, 1:] < 0.1) and loop_success.max() <= 0.1
 # episodes per noise scale $\sigma \in$ `RING_SIGMAS` (the std of the executed force on each axis,
 # $\Sigma = \sigma^2 I$; $\sigma = 0$ is BC, whose block is exactly lecture 04's 20 demonstrations),
 # each block until it has 8000 labels. One batched network then trains every learner at once
-# (`il_course.ensemble`): for each seed and $\sigma$, on all 8000 labels and on the first 1600. A
-# 1600-label data set is repeated 5 times (each row equally often), so that every member draws its
-# minibatches from its own data. BC on 1600 labels is also DAgger's first round (lecture 04's 4
+# (`il_course.ensemble`): for each seed and $\sigma$, on all 8000 labels and on the first 1600
+# (except $\sigma = 0.1$ at 1600, which nothing below uses). A 1600-label data set is repeated 5
+# times (each row equally often), so that every member draws its minibatches from its own data.
+# BC on 1600 labels is also DAgger's first round (lecture 04's 4
 # demonstrations); DAgger's later rounds continue from it, 300 steps per round, as in lecture 04.
 
 # %%
@@ -574,6 +592,7 @@ def ring_success(policies, n, seed):
 
 
 candidates = [ring_policy[sigma, RF.label_budget, k] for sigma in RING_SIGMAS for k in range(K)]
+print("validating; testing", end="", flush=True)  # (a progress line: this cell takes a while)
 val = ring_success(candidates + [p for it in dagger_iterates for p in it], RF.n_val, RF.val_seed)
 sweep_val = val[: len(candidates)].reshape(len(RING_SIGMAS), K)  # (sigmas, K)
 dagger_val = val[len(candidates) :].reshape(len(dagger_iterates), K)  # (rounds, K)
@@ -586,6 +605,7 @@ final_policies = {"BC": [ring_policy[0.0, RF.label_budget, k] for k in range(K)]
                   "DART": [ring_policy[RING_SIGMA, RF.label_budget, k] for k in range(K)],
                   "DAgger": [dagger_iterates[dagger_best[k]][k] for k in range(K)]}
 ring_final = dict(zip(final_policies, successes(RF, *[(p, RF.n_eval, RF.eval_seed) for p in final_policies.values()])))
+print(" done")
 for name, s in ring_final.items():
     print(f"{name:6s} at {RF.label_budget} labels, success at {RF.horizon} steps over {RF.n_eval} test episodes "
           f"per seed: {(100 * s).round(1)}  mean {100 * s.mean():.1f}% (range {100 * s.min():.1f}-{100 * s.max():.1f})")

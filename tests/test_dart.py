@@ -112,3 +112,57 @@ def test_ring_converged_is_ring_with_longer_fitting():
     differ = {f.name for f in dataclasses.fields(RING) if getattr(RING, f.name) != getattr(RING_CONVERGED, f.name)}
     assert differ == {"name", "train_steps", "lr", "batch_size", "n_eval"}
     assert RING_CONVERGED.train_steps * RING_CONVERGED.lr > RING.train_steps * RING.lr  # fitted further
+
+
+def _ring_learners(n_members=3):
+    import torch
+
+    from il_course.ensemble import ensemble_mlp
+    from il_course.tasks import numpy_member
+
+    model = ensemble_mlp(4, 2, seeds=list(range(n_members)), hidden=(32, 32),
+                         in_shift=np.tile([[1.0, 0.0, 0.0, 1.0]], (n_members, 1)), in_scale=np.full((n_members, 4), 0.7))
+    with torch.no_grad():
+        for w in model.weights:
+            w.mul_(3.0)  # large enough weights that some episodes leave the road within the horizon
+    return [numpy_member(model, j) for j in range(n_members)]
+
+
+def test_stacked_members_is_side_by_side_bit_for_bit():
+    from il_course.tasks import side_by_side, stacked_members
+
+    policies = _ring_learners(3)
+    obs = np.random.default_rng(0).standard_normal((3 * 7, 4)).astype(np.float32)
+    stacked = stacked_members(policies, 7)(obs)
+    assert stacked.dtype == np.float32 and np.array_equal(stacked, side_by_side(policies, 7)(obs))
+    with pytest.raises(TypeError, match="numpy_member"):
+        stacked_members([lambda o: o[:, :2]], 7)
+    with pytest.raises(ValueError, match="21 episodes in one vector env"):
+        stacked_members(policies, 7)(obs[:20])
+
+
+def test_rollout_seeds_and_episode_ends_are_rollouts_episodes():
+    from il_course.rollout import episode_ends, rollout, rollout_seeds
+    from il_course.tasks import side_by_side, stacked_members
+
+    env_id, policies, n = "il_course/CartRing-v0", _ring_learners(2), 4
+    reference = rollout(env_id, side_by_side(policies, n), 2 * n, seed=30, max_steps=18, num_envs=2 * n)
+    seeds = list(range(30, 30 + 2 * n))
+    trajs = rollout_seeds(env_id, stacked_members(policies, n), seeds, max_steps=18)
+    for a, b in zip(reference, trajs):
+        assert np.array_equal(a.obs, b.obs) and np.array_equal(a.act, b.act) and a.terminated == b.terminated
+    length, terminated = episode_ends(env_id, stacked_members(policies, n), seeds, max_steps=18)
+    assert np.array_equal(length, [len(t) for t in reference])
+    assert np.array_equal(terminated, [t.terminated for t in reference])
+    assert terminated.any() and not terminated.all()  # the check sees both kinds of episode
+    # any order of seeds: the episodes follow their seeds (one policy for every row here)
+    one = stacked_members(policies[:1] * 2, n)
+    flipped = rollout_seeds(env_id, one, seeds[::-1], max_steps=18)
+    straight = rollout_seeds(env_id, one, seeds, max_steps=18)
+    assert all(np.array_equal(a.obs, b.obs) for a, b in zip(straight[::-1], flipped))
+    with pytest.raises(ValueError, match="env_seeds"):
+        rollout_seeds(env_id, one, [], max_steps=10)
+    with pytest.raises(TypeError, match="experts"):
+        from il_course.experts import expert_for
+
+        episode_ends(env_id, expert_for(env_id), seeds, max_steps=10)

@@ -341,17 +341,18 @@ data = {name: [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise
 curves = {}
 for name in ("BC", "DART"):
     curves[name] = {b: [least_squares(d[0][:b], d[1][:b]) for d in data[name]] for b in BUDGETS}
-print("DAgger's rounds; validation; test episodes", end="", flush=True)  # (a progress line)
+print("DAgger's rounds and validation", end="", flush=True)  # (a progress line: this cell takes a while)
 dagger_runs = [dagger_pole(k) for k in range(K)]
 curves["DAgger"] = {b: [run[i] for run in dagger_runs] for i, b in enumerate(np.cumsum(POLE.dagger_round_labels))}
 pole_dagger_val = np.array(successes(POLE, *[([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
                                              for i in range(len(POLE.dagger_round_labels))]))  # (rounds, K)
+print(" done")
 pole_dagger_best = len(pole_dagger_val) - 1 - np.argmax(pole_dagger_val[::-1], axis=0)
 curves["DAgger"][POLE.label_budget] = [dagger_runs[k][pole_dagger_best[k]] for k in range(K)]
 print(f"DAgger's validation success per round (rows) and seed:\n{(100 * pole_dagger_val).round(0)}\n"
       f"chosen round per seed: {pole_dagger_best + 1}")
 N_CURVE = 20
-print(";", end="", flush=True)
+print("test episodes", end="", flush=True)
 success = {name: {} for name in curves}
 for batch in ([("BC", b) for b in curves["BC"]],  # batched by how long their episodes last: BC's fail early
               [(name, b) for name in ("DART", "DAgger") for b in curves[name] if b != POLE.label_budget],
@@ -592,10 +593,11 @@ def ring_success(policies, n, seed):
 
 
 candidates = [ring_policy[sigma, RF.label_budget, k] for sigma in RING_SIGMAS for k in range(K)]
-print("validating; testing", end="", flush=True)  # (a progress line: this cell takes a while)
+print("validating", end="", flush=True)  # (a progress line: this cell takes a while)
 val = ring_success(candidates + [p for it in dagger_iterates for p in it], RF.n_val, RF.val_seed)
 sweep_val = val[: len(candidates)].reshape(len(RING_SIGMAS), K)  # (sigmas, K)
 dagger_val = val[len(candidates) :].reshape(len(dagger_iterates), K)  # (rounds, K)
+print(" done")
 RING_SIGMA = RING_SIGMAS[1 + int(np.argmax(sweep_val[1:].mean(1)))]
 dagger_best = len(dagger_val) - 1 - np.argmax(dagger_val[::-1], axis=0)
 print(f"validation success at h = {RF.horizon}, per sigma {RING_SIGMAS} (rows) and seed:\n", (100 * sweep_val).round(0))
@@ -604,6 +606,7 @@ print(f"chosen: sigma = {RING_SIGMA}; DAgger's round per seed {dagger_best + 1}"
 final_policies = {"BC": [ring_policy[0.0, RF.label_budget, k] for k in range(K)],
                   "DART": [ring_policy[RING_SIGMA, RF.label_budget, k] for k in range(K)],
                   "DAgger": [dagger_iterates[dagger_best[k]][k] for k in range(K)]}
+print("testing", end="", flush=True)
 ring_final = dict(zip(final_policies, successes(RF, *[(p, RF.n_eval, RF.eval_seed) for p in final_policies.values()])))
 print(" done")
 for name, s in ring_final.items():

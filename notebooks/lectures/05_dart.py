@@ -483,24 +483,58 @@ class BlockNoise:
         return clean + np.einsum("nij,nj->ni", self.L, self.rng.standard_normal(clean.shape))
 
 
+class Executors:
+    """Several executors side by side, on consecutive row ranges of the given sizes."""
+
+    uses_state = True
+
+    def __init__(self, parts):
+        self.parts = parts  # [(executor, rows), ...]
+
+    def __call__(self, state):
+        cuts = np.cumsum([0] + [rows for _, rows in self.parts])
+        return np.concatenate([ex(state[a:b]) for (ex, _), a, b in zip(self.parts, cuts[:-1], cuts[1:])])
+
+
+def ring_demos_many(specs, n_labels, n_each=24):
+    """ring_demos for several (covs, seed, rng) at once, in one batched rollout per batch of episodes: each
+    spec's episodes, noise draws and data are exactly those of its own ring_demos(covs, n_labels, seed, rng)
+    (every batch lasts RF.demo_steps steps, as long as some block has noise-free or surviving episodes)."""
+    out, state = [], []
+    for covs, seed, rng in specs:
+        G = len(covs)
+        state.append(dict(covs=covs, rng=rng, start=seed, G=G, parts=[[] for _ in range(G)], got=np.zeros(G, int),
+                          n_ep=np.zeros(G, int), n_fail=np.zeros(G, int)))
+    while any(st["got"].min() < n_labels for st in state):
+        active = [st for st in state if st["got"].min() < n_labels]
+        executor = Executors([(BlockNoise(EXPERT_RING, st["covs"], n_each, st["rng"]), st["G"] * n_each)
+                              for st in active])
+        seeds = [st["start"] + j for st in active for j in range(st["G"] * n_each)]
+        trajs = rollout_seeds(RF.env_id, executor, seeds, expert=EXPERT_RING, max_steps=RF.demo_steps)
+        a = 0
+        for st in active:
+            for g in range(st["G"]):
+                for traj in trajs[a + g * n_each : a + (g + 1) * n_each]:
+                    take = min(len(traj), n_labels - st["got"][g])
+                    if take > 0:
+                        st["parts"][g].append((traj.obs[:take], traj.label[:take], traj.state[:take]))
+                        st["got"][g] += take
+                        st["n_ep"][g] += 1
+                        st["n_fail"][g] += traj.terminated
+            a += st["G"] * n_each
+            st["start"] += st["G"] * n_each
+    for st in state:
+        out.append([tuple(np.concatenate(p) for p in zip(*st["parts"][g])) + (st["n_ep"][g], st["n_fail"][g])
+                    for g in range(st["G"])])
+    return out
+
+
 def ring_demos(covs, n_labels, seed, rng, n_each=24):
     """For each block g: exactly n_labels expert labels from RF.demo_steps-step demonstrations executed with
     noise N(0, covs[g]), all blocks side by side (block g's episodes use env seeds seed + g n_each, ... in
     order; later batches continue after the last seed used). Returns per block (obs, label, state,
     n_episodes, n_failed)."""
-    G = len(covs)
-    parts, got, n_ep, n_fail, start = [[] for _ in range(G)], np.zeros(G, int), np.zeros(G, int), np.zeros(G, int), seed
-    while got.min() < n_labels:
-        trajs = rollout(RF.env_id, BlockNoise(EXPERT_RING, covs, n_each, rng), G * n_each, seed=start,
-                        expert=EXPERT_RING, max_steps=RF.demo_steps, num_envs=G * n_each)
-        for g in range(G):
-            for traj in trajs[g * n_each : (g + 1) * n_each]:
-                take = min(len(traj), n_labels - got[g])
-                if take > 0:
-                    parts[g].append((traj.obs[:take], traj.label[:take], traj.state[:take]))
-                    got[g], n_ep[g], n_fail[g] = got[g] + take, n_ep[g] + 1, n_fail[g] + traj.terminated
-        start += G * n_each
-    return [tuple(np.concatenate(p) for p in zip(*parts[g])) + (n_ep[g], n_fail[g]) for g in range(G)]
+    return ring_demos_many([(covs, seed, rng)], n_labels, n_each)[0]
 
 
 def ring_ensemble(datasets, seeds):
@@ -518,10 +552,10 @@ def tiled(obs, label, n=RF.label_budget):
 
 
 demos_ring = {}
-print("demonstrations of seed", end="", flush=True)  # (a progress line: this cell takes a while)
-for k in range(K):
-    print(f" {k}", end="", flush=True)
-    blocks = ring_demos([s**2 * np.eye(2) for s in RING_SIGMAS], RF.label_budget, RF.demo_seed(k), noise_rng(k, 6))
+print(f"demonstrations of {K} seeds, side by side", end="", flush=True)  # (a progress line: this cell takes a while)
+all_blocks = ring_demos_many([([s**2 * np.eye(2) for s in RING_SIGMAS], RF.demo_seed(k), noise_rng(k, 6))
+                              for k in range(K)], RF.label_budget)
+for k, blocks in enumerate(all_blocks):
     demos_ring.update({(sigma, k): block for sigma, block in zip(RING_SIGMAS, blocks)})
 members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)
            if not (b == RING_SMALL and sigma == 0.1)]  # (sigma = 0.1 at 1600 labels is never used below)

@@ -42,7 +42,7 @@ from il_course.dart import restoring_gain
 from il_course.ensemble import ensemble_mlp, stack_members
 from il_course.envs.cartring import ROAD_HALF_WIDTH, radial_offset
 from il_course.experts import expert_for, with_noise
-from il_course.rollout import rollout, success_at_horizons
+from il_course.rollout import episode_ends, rollout, rollout_seeds, success_at_horizons
 from il_course.tasks import (
     HELD_OUT_SEED,
     POLE,
@@ -52,6 +52,7 @@ from il_course.tasks import (
     numpy_member,
     select_members,
     side_by_side,
+    stacked_members,
 )
 from il_course.train import fit, input_scaling
 
@@ -89,13 +90,26 @@ def least_squares(obs, label):
     return LinearPolicy(coef[:-1], coef[-1])
 
 
+def successes(task, *groups):
+    """Success at task.horizon of every policy of every group (policies, n, seed), policy j of a group on the
+    n episodes of env seeds seed + j n, ... (the layout of `side_by_side`); all groups in one batched rollout
+    (`episode_ends`: success at the horizon is not failing before it). Returns one (len(policies),) array per group."""
+    blocks = [(stacked_members(p, n) if all(hasattr(q, "arrays") for q in p) else side_by_side(p, n), len(p) * n)
+              for p, n, _ in groups]
+    cuts = np.cumsum([0] + [rows for _, rows in blocks])
+
+    def joint(obs):
+        return np.concatenate([fn(obs[a:b]) for (fn, _), a, b in zip(blocks, cuts[:-1], cuts[1:])])
+
+    seeds = [seed + j for p, n, seed in groups for j in range(len(p) * n)]
+    _, failed = episode_ends(task.env_id, joint, seeds, max_steps=task.horizon, env_kwargs=dict(task.env_kwargs))
+    return [1 - failed[a : a + len(p) * n].reshape(len(p), n).mean(1) for (p, n, _), a in zip(groups, cuts[:-1])]
+
+
 def success_per_seed(policies, n, seed):
-    """Success at POLE.horizon of each of the K policies on the same n episodes from env seed `seed`, (K,);
-    all K n episodes run side by side in one batched rollout."""
-    trajs = rollout(POLE.env_id, side_by_side(policies, n), len(policies) * n, seed=seed, max_steps=POLE.horizon,
-                    num_envs=len(policies) * n, env_kwargs=ENV)
-    return np.array([success_at_horizons(trajs[k * n : (k + 1) * n], [POLE.horizon])[0]
-                     for k in range(len(policies))])
+    """Success at POLE.horizon of each of the K policies on n episodes each (policy k on env seeds seed + k n,
+    ...), (K,); all K n episodes run side by side in one batched rollout."""
+    return successes(POLE, (policies, n, seed))[0]
 
 
 def noise_rng(k, stream):
@@ -222,16 +236,30 @@ assert shrink[0] < 0.1 and shrink[-1] > 0.5 and shrink[0] < shrink[1] < shrink[2
 # %%
 SIGMAS = (0.0, 0.1, 0.2, 0.35, 0.5, 0.7, 1.0, 1.5, 2.5)
 N_SWEEP_VAL = 20
+class ExpertBlocks:
+    """Several experts side by side, n_each rows each (as side_by_side does for learners)."""
+
+    uses_state = True
+
+    def __init__(self, experts, n_each):
+        self.experts, self.n = experts, n_each
+
+    def __call__(self, state):
+        return np.concatenate([e(state[i * self.n : (i + 1) * self.n]) for i, e in enumerate(self.experts)])
+
+
 sweep = {}
 for sigma in SIGMAS:
     runs = [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise_rng(k, 2)) for k in range(K)]
-    learners = [least_squares(r[0], r[1]) for r in runs]
-    noisy_expert = rollout(POLE.env_id, with_noise(EXPERT, sigma, noise_rng(99, 2)), 50, seed=HELD_OUT_SEED,
-                           max_steps=POLE.horizon, env_kwargs=ENV)
-    sweep[sigma] = dict(
-        learners=learners, val=success_per_seed(learners, N_SWEEP_VAL, POLE.val_seed),
-        demo_fail=np.array([r[5] / r[4] for r in runs]),
-        expert_500=success_at_horizons(noisy_expert, [POLE.horizon])[0])
+    sweep[sigma] = dict(learners=[least_squares(r[0], r[1]) for r in runs],
+                        demo_fail=np.array([r[5] / r[4] for r in runs]))
+noisy_experts = ExpertBlocks([with_noise(EXPERT, sigma, noise_rng(99, 2)) for sigma in SIGMAS], 50)
+noisy_trajs = rollout_seeds(POLE.env_id, noisy_experts, [HELD_OUT_SEED + i for _ in SIGMAS for i in range(50)],
+                            max_steps=POLE.horizon, env_kwargs=ENV)  # each scale's 50 episodes, side by side
+for g, sigma in enumerate(SIGMAS):
+    sweep[sigma]["expert_500"] = success_at_horizons(noisy_trajs[50 * g : 50 * (g + 1)], [POLE.horizon])[0]
+for sigma, val in zip(SIGMAS, successes(POLE, *[(sweep[s]["learners"], N_SWEEP_VAL, POLE.val_seed) for s in SIGMAS])):
+    sweep[sigma]["val"] = val  # every scale's validation episodes in one batched rollout
 print(f"{'sigma':>6s} {'demos failed':>13s} {'noisy expert, 500 steps':>24s}   learner validation success per seed")
 for sigma, s in sweep.items():
     print(f"{sigma:6.2f} {100 * s['demo_fail'].mean():12.1f}% {100 * s['expert_500']:23.0f}%   "
@@ -313,17 +341,28 @@ data = {name: [demonstrations(sigma, POLE.label_budget, POLE.demo_seed(k), noise
 curves = {}
 for name in ("BC", "DART"):
     curves[name] = {b: [least_squares(d[0][:b], d[1][:b]) for d in data[name]] for b in BUDGETS}
+print("DAgger's rounds and validation", end="", flush=True)  # (a progress line: this cell takes a while)
 dagger_runs = [dagger_pole(k) for k in range(K)]
 curves["DAgger"] = {b: [run[i] for run in dagger_runs] for i, b in enumerate(np.cumsum(POLE.dagger_round_labels))}
-pole_dagger_val = np.array([success_per_seed([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
-                            for i in range(len(POLE.dagger_round_labels))])  # (rounds, K)
+pole_dagger_val = np.array(successes(POLE, *[([run[i] for run in dagger_runs], N_SWEEP_VAL, POLE.val_seed)
+                                             for i in range(len(POLE.dagger_round_labels))]))  # (rounds, K)
+print(" done")
 pole_dagger_best = len(pole_dagger_val) - 1 - np.argmax(pole_dagger_val[::-1], axis=0)
 curves["DAgger"][POLE.label_budget] = [dagger_runs[k][pole_dagger_best[k]] for k in range(K)]
 print(f"DAgger's validation success per round (rows) and seed:\n{(100 * pole_dagger_val).round(0)}\n"
       f"chosen round per seed: {pole_dagger_best + 1}")
 N_CURVE = 20
-success = {name: {b: success_per_seed(pols, POLE.n_eval if b == POLE.label_budget else N_CURVE, POLE.eval_seed)
-                  for b, pols in c.items()} for name, c in curves.items()}
+print("test episodes", end="", flush=True)
+success = {name: {} for name in curves}
+for batch in ([("BC", b) for b in curves["BC"]],  # batched by how long their episodes last: BC's fail early
+              [(name, b) for name in ("DART", "DAgger") for b in curves[name] if b != POLE.label_budget],
+              [(name, POLE.label_budget) for name in ("DART", "DAgger")]):
+    points = successes(POLE, *[(curves[name][b], POLE.n_eval if b == POLE.label_budget else N_CURVE, POLE.eval_seed)
+                               for name, b in batch])
+    for (name, b), s in zip(batch, points):
+        success[name][b] = s
+success = {name: dict(sorted(per_budget.items())) for name, per_budget in success.items()}
+print(" done")
 final = {name: success[name][POLE.label_budget] for name in curves}
 for name, s in final.items():
     print(f"{name:6s} at {POLE.label_budget} labels, success over {POLE.n_eval} test episodes per seed: "
@@ -415,9 +454,10 @@ assert np.all(loop_std[:, 1:] < 0.1) and loop_success.max() <= 0.1
 # episodes per noise scale $\sigma \in$ `RING_SIGMAS` (the std of the executed force on each axis,
 # $\Sigma = \sigma^2 I$; $\sigma = 0$ is BC, whose block is exactly lecture 04's 20 demonstrations),
 # each block until it has 8000 labels. One batched network then trains every learner at once
-# (`il_course.ensemble`): for each seed and $\sigma$, on all 8000 labels and on the first 1600. A
-# 1600-label data set is repeated 5 times (each row equally often), so that every member draws its
-# minibatches from its own data. BC on 1600 labels is also DAgger's first round (lecture 04's 4
+# (`il_course.ensemble`): for each seed and $\sigma$, on all 8000 labels and on the first 1600
+# (except $\sigma = 0.1$ at 1600, which nothing below uses). A 1600-label data set is repeated 5
+# times (each row equally often), so that every member draws its minibatches from its own data.
+# BC on 1600 labels is also DAgger's first round (lecture 04's 4
 # demonstrations); DAgger's later rounds continue from it, 300 steps per round, as in lecture 04.
 
 # %%
@@ -443,24 +483,58 @@ class BlockNoise:
         return clean + np.einsum("nij,nj->ni", self.L, self.rng.standard_normal(clean.shape))
 
 
+class Executors:
+    """Several executors side by side, on consecutive row ranges of the given sizes."""
+
+    uses_state = True
+
+    def __init__(self, parts):
+        self.parts = parts  # [(executor, rows), ...]
+
+    def __call__(self, state):
+        cuts = np.cumsum([0] + [rows for _, rows in self.parts])
+        return np.concatenate([ex(state[a:b]) for (ex, _), a, b in zip(self.parts, cuts[:-1], cuts[1:])])
+
+
+def ring_demos_many(specs, n_labels, n_each=24):
+    """ring_demos for several (covs, seed, rng) at once, in one batched rollout per batch of episodes: each
+    spec's episodes, noise draws and data are exactly those of its own ring_demos(covs, n_labels, seed, rng)
+    (every batch lasts RF.demo_steps steps, as long as some block has noise-free or surviving episodes)."""
+    out, state = [], []
+    for covs, seed, rng in specs:
+        G = len(covs)
+        state.append(dict(covs=covs, rng=rng, start=seed, G=G, parts=[[] for _ in range(G)], got=np.zeros(G, int),
+                          n_ep=np.zeros(G, int), n_fail=np.zeros(G, int)))
+    while any(st["got"].min() < n_labels for st in state):
+        active = [st for st in state if st["got"].min() < n_labels]
+        executor = Executors([(BlockNoise(EXPERT_RING, st["covs"], n_each, st["rng"]), st["G"] * n_each)
+                              for st in active])
+        seeds = [st["start"] + j for st in active for j in range(st["G"] * n_each)]
+        trajs = rollout_seeds(RF.env_id, executor, seeds, expert=EXPERT_RING, max_steps=RF.demo_steps)
+        a = 0
+        for st in active:
+            for g in range(st["G"]):
+                for traj in trajs[a + g * n_each : a + (g + 1) * n_each]:
+                    take = min(len(traj), n_labels - st["got"][g])
+                    if take > 0:
+                        st["parts"][g].append((traj.obs[:take], traj.label[:take], traj.state[:take]))
+                        st["got"][g] += take
+                        st["n_ep"][g] += 1
+                        st["n_fail"][g] += traj.terminated
+            a += st["G"] * n_each
+            st["start"] += st["G"] * n_each
+    for st in state:
+        out.append([tuple(np.concatenate(p) for p in zip(*st["parts"][g])) + (st["n_ep"][g], st["n_fail"][g])
+                    for g in range(st["G"])])
+    return out
+
+
 def ring_demos(covs, n_labels, seed, rng, n_each=24):
     """For each block g: exactly n_labels expert labels from RF.demo_steps-step demonstrations executed with
     noise N(0, covs[g]), all blocks side by side (block g's episodes use env seeds seed + g n_each, ... in
     order; later batches continue after the last seed used). Returns per block (obs, label, state,
     n_episodes, n_failed)."""
-    G = len(covs)
-    parts, got, n_ep, n_fail, start = [[] for _ in range(G)], np.zeros(G, int), np.zeros(G, int), np.zeros(G, int), seed
-    while got.min() < n_labels:
-        trajs = rollout(RF.env_id, BlockNoise(EXPERT_RING, covs, n_each, rng), G * n_each, seed=start,
-                        expert=EXPERT_RING, max_steps=RF.demo_steps, num_envs=G * n_each)
-        for g in range(G):
-            for traj in trajs[g * n_each : (g + 1) * n_each]:
-                take = min(len(traj), n_labels - got[g])
-                if take > 0:
-                    parts[g].append((traj.obs[:take], traj.label[:take], traj.state[:take]))
-                    got[g], n_ep[g], n_fail[g] = got[g] + take, n_ep[g] + 1, n_fail[g] + traj.terminated
-        start += G * n_each
-    return [tuple(np.concatenate(p) for p in zip(*parts[g])) + (n_ep[g], n_fail[g]) for g in range(G)]
+    return ring_demos_many([(covs, seed, rng)], n_labels, n_each)[0]
 
 
 def ring_ensemble(datasets, seeds):
@@ -478,12 +552,13 @@ def tiled(obs, label, n=RF.label_budget):
 
 
 demos_ring = {}
-print("demonstrations of seed", end="", flush=True)  # (a progress line: this cell takes a while)
-for k in range(K):
-    print(f" {k}", end="", flush=True)
-    blocks = ring_demos([s**2 * np.eye(2) for s in RING_SIGMAS], RF.label_budget, RF.demo_seed(k), noise_rng(k, 6))
+print(f"demonstrations of {K} seeds, side by side", end="", flush=True)  # (a progress line: this cell takes a while)
+all_blocks = ring_demos_many([([s**2 * np.eye(2) for s in RING_SIGMAS], RF.demo_seed(k), noise_rng(k, 6))
+                              for k in range(K)], RF.label_budget)
+for k, blocks in enumerate(all_blocks):
     demos_ring.update({(sigma, k): block for sigma, block in zip(RING_SIGMAS, blocks)})
-members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)]
+members = [(sigma, b, k) for sigma in RING_SIGMAS for b in (RING_SMALL, RF.label_budget) for k in range(K)
+           if not (b == RING_SMALL and sigma == 0.1)]  # (sigma = 0.1 at 1600 labels is never used below)
 MEMBER = {m: j for j, m in enumerate(members)}
 sets = [tuple(a[:b] for a in demos_ring[sigma, k][:2]) for sigma, b, k in members]
 print(f"; fitting {len(members)} learners at once", flush=True)
@@ -546,16 +621,17 @@ assert all(len(d[1]) == RF.label_budget for d in dagger_sets)
 
 # %%
 def ring_success(policies, n, seed):
-    """Success at RF.horizon of each policy on the same n episodes from env seed `seed`, (len(policies),)."""
-    trajs = rollout(RF.env_id, side_by_side(policies, n), len(policies) * n, seed=seed, max_steps=RF.horizon,
-                    num_envs=len(policies) * n)
-    return np.array([success_at_horizons(trajs[j * n : (j + 1) * n], [RF.horizon])[0] for j in range(len(policies))])
+    """Success at RF.horizon of each policy on n episodes each (policy j on env seeds seed + j n, ...),
+    (len(policies),); the learners act in one stacked pass per step (`stacked_members`)."""
+    return successes(RF, (policies, n, seed))[0]
 
 
 candidates = [ring_policy[sigma, RF.label_budget, k] for sigma in RING_SIGMAS for k in range(K)]
+print("validating", end="", flush=True)  # (a progress line: this cell takes a while)
 val = ring_success(candidates + [p for it in dagger_iterates for p in it], RF.n_val, RF.val_seed)
 sweep_val = val[: len(candidates)].reshape(len(RING_SIGMAS), K)  # (sigmas, K)
 dagger_val = val[len(candidates) :].reshape(len(dagger_iterates), K)  # (rounds, K)
+print(" done")
 RING_SIGMA = RING_SIGMAS[1 + int(np.argmax(sweep_val[1:].mean(1)))]
 dagger_best = len(dagger_val) - 1 - np.argmax(dagger_val[::-1], axis=0)
 print(f"validation success at h = {RF.horizon}, per sigma {RING_SIGMAS} (rows) and seed:\n", (100 * sweep_val).round(0))
@@ -564,7 +640,9 @@ print(f"chosen: sigma = {RING_SIGMA}; DAgger's round per seed {dagger_best + 1}"
 final_policies = {"BC": [ring_policy[0.0, RF.label_budget, k] for k in range(K)],
                   "DART": [ring_policy[RING_SIGMA, RF.label_budget, k] for k in range(K)],
                   "DAgger": [dagger_iterates[dagger_best[k]][k] for k in range(K)]}
-ring_final = {name: ring_success(p, RF.n_eval, RF.eval_seed) for name, p in final_policies.items()}
+print("testing", end="", flush=True)
+ring_final = dict(zip(final_policies, successes(RF, *[(p, RF.n_eval, RF.eval_seed) for p in final_policies.values()])))
+print(" done")
 for name, s in ring_final.items():
     print(f"{name:6s} at {RF.label_budget} labels, success at {RF.horizon} steps over {RF.n_eval} test episodes "
           f"per seed: {(100 * s).round(1)}  mean {100 * s.mean():.1f}% (range {100 * s.min():.1f}-{100 * s.max():.1f})")

@@ -36,6 +36,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
+from matplotlib_inline.backend_inline import set_matplotlib_formats
 
 import il_course  # noqa: F401  (registers the environments)
 from il_course.dart import restoring_gain
@@ -57,6 +58,8 @@ from il_course.tasks import (
 from il_course.train import fit, input_scaling
 
 torch.set_num_threads(1)  # small networks: one thread is faster, and every number reproducible
+# figures as laid out (constrained_layout) rather than cropped to a tight box: drawing each one once, not twice
+set_matplotlib_formats("png", bbox_inches=None)
 OKABE_ITO = {"blue": "#0072B2", "vermillion": "#D55E00", "green": "#009E73", "orange": "#E69F00",
              "sky": "#56B4E9", "purple": "#CC79A7", "grey": "#999999"}
 EXPERT = expert_for(POLE.env_id)  # the LQR expert, on the true state

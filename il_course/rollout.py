@@ -280,8 +280,6 @@ def rollout_side_by_side(env_id: str, policies: Sequence, n_episodes: int, seed:
                  num_envs: int = 1000) -> list[list[Trajectory]]:
     """``[rollout(env_id, p, n_episodes, seed, expert, ...) for p in policies]``, in fewer env steps.
 
-    Like `rollout_many`, and it also records the ``expert``'s labels and takes a whole ensemble.
-
     Every policy runs the same ``n_episodes`` episodes (env seeds ``seed, ..., seed + n_episodes -
     1``), side by side in one vector env of up to ``num_envs`` envs (whole policies per chunk), so
     the per-step overhead is paid once for all of them. Each policy is called on its own
@@ -452,92 +450,6 @@ def success_at_horizons(trajectories: Sequence[Trajectory], horizons: Sequence[i
         raise ValueError(f"{int(short.sum())} episodes were truncated after {int(length[short].min())} steps, "
                          f"before the longest horizon {max(hs)}: roll out with max_steps={max(hs)}")
     return np.array([np.mean(~terminated | (length > h)) for h in hs], dtype=np.float64)
-
-
-# --------------------------------------------------------------------------- many policies, same episodes
-
-def rollout_many(env_id: str, policies: Sequence, n_episodes: int, seed: int, *,
-                 env_kwargs: dict | None = None, max_steps: int | None = None,
-                 num_envs: int = 1000) -> list[list[Trajectory]]:
-    """Run every policy in ``policies`` on the same ``n_episodes`` episodes, side by side.
-
-    Policy ``m``'s episode ``i`` runs in an env seeded ``seed + i``, as in `rollout`, so every policy
-    meets the same starts and goals (a paired comparison). All ``len(policies) * n_episodes``
-    episodes share batched envs of up to ``num_envs`` episodes (policy-major order), which is what
-    makes comparing, say, 5 training seeds of 6 methods cheap: one simulation instead of 30.
-    Episode ``i`` of policy ``m`` is ``rollout(env_id, policies[m], n_episodes, seed)[i]`` (up to the
-    last bit of a neural policy's rounding, see the module docstring).
-
-    Args:
-        env_id: a registered id, e.g. ``"il_course/CartNav-v0"``.
-        policies: learners ``act = policy(obs)`` on numpy observations ``(N, obs_dim) -> (N, act_dim)``
-            or torch modules; each is called on its own episodes' rows only. Experts
-            (``uses_state = True``) are not supported: run them with `rollout`.
-        n_episodes: episodes per policy, >= 1.
-        seed: env seeds ``seed, ..., seed + n_episodes - 1``, the same for every policy.
-        env_kwargs, max_steps: as in `rollout`.
-        num_envs: how many episodes (of all policies together) run side by side in one vector env.
-
-    Returns:
-        ``trajs[m][i]``: a list (one per policy) of lists of ``n_episodes`` `Trajectory`, in seed order.
-    """
-    spec = _check_env_id(env_id)
-    if callable(policies) or isinstance(policies, (str, bytes)) or not isinstance(policies, Sequence):
-        raise TypeError("policies must be a list of policies (callables or torch modules); for one policy use rollout")
-    if not policies:
-        raise ValueError("policies is empty: pass at least one policy")
-    fns = [_as_callable(p, f"policies[{m}]") for m, p in enumerate(policies)]
-    for m, fn in enumerate(fns):
-        if getattr(fn, "uses_state", False):
-            raise TypeError(f"policies[{m}] is an expert (uses_state=True); rollout_many runs learners on "
-                            "observations: run experts with rollout")
-    n_episodes = _check_count(n_episodes, "n_episodes", 1)
-    seed = _check_count(seed, "seed", 0)
-    num_envs = _check_count(num_envs, "num_envs", 1)
-    kwargs, max_steps, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
-
-    owner = np.repeat(np.arange(len(fns)), n_episodes)  # policy of each episode, policy-major
-    env_seeds = np.tile(np.arange(seed, seed + n_episodes), len(fns))
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
-    trajs: list[Trajectory] = []
-    envs: dict[int, gymnasium.vector.VectorEnv] = {}
-    try:
-        for start in range(0, len(owner), num_envs):
-            rows = slice(start, min(start + num_envs, len(owner)))
-            chunk_owner = owner[rows]
-            groups = [(fns[m], np.flatnonzero(chunk_owner == m)) for m in np.unique(chunk_owner)]
-
-            def joint(obs, groups=groups):  # each policy acts on its own episodes' rows
-                out = None
-                for fn, idx in groups:
-                    act = _call(fn, obs[idx], len(idx), act_dim, "policy")  # noqa: B023 (called within this iteration)
-                    if out is None:
-                        out = np.empty((len(obs), act.shape[1]), dtype=np.float32)
-                    out[idx] = act
-                return out
-
-            n = len(chunk_owner)
-            if n not in envs:
-                envs[n] = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
-            env = envs[n]
-            space = env.single_action_space
-            if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-                raise ValueError(f"rollout_many supports 1-D Box action spaces, {env_id} has {space}")
-            act_dim = space.shape[0]
-            trajs += _run_chunk(env, [int(s) for s in env_seeds[rows]], joint, None, 0.0, cap, act_dim,
-                                space.low, space.high)
-    finally:
-        for env in envs.values():
-            env.close()
-    return [trajs[m * n_episodes : (m + 1) * n_episodes] for m in range(len(fns))]
-
-
-def evaluate_many(env_id: str, policies: Sequence, n_episodes: int, seed: int, **kwargs) -> list[Evaluation]:
-    """`rollout_many` (same arguments) and `summarize` of each policy's episodes: one `Evaluation` each."""
-    return [summarize(trajs) for trajs in rollout_many(env_id, policies, n_episodes, seed, **kwargs)]
-
-
-__all__ += ["rollout_many", "evaluate_many"]
 
 
 __all__ += ["rollout_seeds"]  # appended (unit 05)

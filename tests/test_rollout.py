@@ -355,43 +355,6 @@ def test_cartring_data_for_bc_dagger_and_dart():
         assert 0.1 < (t.act - t.label).std() < 0.3  # noisy executed actions
 
 
-# --------------------------------------------------------------------------- many policies, same episodes
-
-def test_rollout_many_runs_every_policy_on_the_same_episodes():
-    from il_course.rollout import evaluate_many, rollout_many
-
-    policies = [linear([0.3, 0.1]), linear([1.0, 2.0]), linear([-2.0, 0.0])]
-    kw = dict(env_kwargs={"obs_noise": 0.05})
-    for num_envs in (2, 7, 100):
-        many = rollout_many(POINT, policies, 5, seed=11, num_envs=num_envs, **kw)
-        assert len(many) == 3 and all(len(trajs) == 5 for trajs in many)
-        for policy, trajs in zip(policies, many):
-            same(trajs, rollout(POINT, policy, 5, seed=11, **kw))
-    evals = evaluate_many(POINT, policies, 5, seed=11, max_steps=10)
-    assert [e.n_episodes for e in evals] == [5, 5, 5] and max(e.lengths.max() for e in evals) <= 10
-    assert [str(e) for e in evals] == [str(evaluate(POINT, p, 5, seed=11, max_steps=10)) for p in policies]
-
-
-def test_rollout_many_on_the_cart_and_its_errors():
-    from il_course.experts import expert_for
-    from il_course.rollout import rollout_many
-
-    pd = expert_for("il_course/CartNav-v0")
-    policies = [lambda obs: pd(obs.astype(np.float64)), lambda obs: 0.5 * pd(obs.astype(np.float64)),
-                torch.nn.Linear(6, 2)]
-    many = rollout_many("il_course/CartNav-v0", policies, 4, seed=3, num_envs=5)
-    for policy, trajs in zip(policies, many):
-        same(trajs, rollout("il_course/CartNav-v0", policy, 4, seed=3))
-    with pytest.raises(TypeError, match="list of policies"):
-        rollout_many(POINT, linear([1.0, 1.0]), 2, seed=0)
-    with pytest.raises(ValueError, match="empty"):
-        rollout_many(POINT, [], 2, seed=0)
-    with pytest.raises(TypeError, match="expert"):
-        rollout_many(POINT, [GainExpert()], 2, seed=0)
-    with pytest.raises(ValueError, match="n_episodes"):
-        rollout_many(POINT, [linear([1.0, 1.0])], 0, seed=0)
-
-
 # --------------------------------------------------------------------------- several policies at once
 
 def test_rollout_side_by_side_equals_separate_rollouts():

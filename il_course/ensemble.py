@@ -200,7 +200,6 @@ def rollout_members(env_id: str, policy, n_members: int, n_episodes: int, seed: 
     Returns:
         ``trajs[s][i]``: ``n_members`` lists of ``n_episodes`` Trajectory, in seed order.
     """
-    import gymnasium
 
     from il_course import rollout as ro
 
@@ -212,12 +211,8 @@ def rollout_members(env_id: str, policy, n_members: int, n_episodes: int, seed: 
     if getattr(fn, "uses_state", False):
         raise TypeError("rollout_members runs learners on observations, not experts (uses_state=True): use rollout")
     kwargs, _, cap = ro._episode_cap(spec, env_id, env_kwargs, max_steps)
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
-    env = gymnasium.make_vec(env_id, num_envs=n_members * n_episodes, vectorization_mode=mode, **kwargs)
+    env, space = ro._vector_env(spec, env_id, n_members * n_episodes, kwargs, "rollout_members")
     try:
-        space = env.single_action_space
-        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-            raise ValueError(f"rollout_members supports 1-D Box action spaces, {env_id} has {space}")
         seeds = [seed + i for _ in range(n_members) for i in range(n_episodes)]
         trajs = ro._run_chunk(env, seeds, fn, None, 0.0, cap, space.shape[0], space.low, space.high)
     finally:

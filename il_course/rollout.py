@@ -186,6 +186,24 @@ def _episode_cap(spec, env_id: str, env_kwargs: dict | None, max_steps) -> tuple
     return kwargs, max_steps, cap
 
 
+def _vector_env(spec, env_id: str, n: int, kwargs: dict, caller: str):
+    """``(env, action_space)``: ``n`` batched copies of ``env_id`` (its own vector entry point where it has
+    one), refused (and closed) unless its actions are a 1-D Box, as every rollout here needs."""
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    env = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
+    space = env.single_action_space
+    if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
+        env.close()
+        raise ValueError(f"{caller} supports 1-D Box action spaces, {env_id} has {space}")
+    return env, space
+
+
+def _check_env_seeds(env_seeds) -> list[int]:
+    if isinstance(env_seeds, (str, bytes)) or not isinstance(env_seeds, (Sequence, np.ndarray)) or len(env_seeds) == 0:
+        raise ValueError(f"env_seeds must be a non-empty sequence of ints >= 0, got {env_seeds!r}")
+    return [_check_count(s, "env_seeds[j]", 0) for s in np.asarray(env_seeds).tolist()]
+
+
 def rollout(env_id: str, policy, n_episodes: int, seed: int, expert=None, *,
             env_kwargs: dict | None = None, max_steps: int | None = None, beta: float = 0.0,
             num_envs: int = _DEFAULT_NUM_ENVS) -> list[Trajectory]:
@@ -222,22 +240,18 @@ def rollout(env_id: str, policy, n_episodes: int, seed: int, expert=None, *,
         raise ValueError(f"beta = {beta} executes the expert's action with probability beta: pass expert=")
     kwargs, max_steps, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
 
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
     trajs: list[Trajectory] = []
-    envs: dict[int, gymnasium.vector.VectorEnv] = {}
+    envs: dict[int, tuple] = {}
     try:
         for start in range(0, n_episodes, num_envs):
             n = min(num_envs, n_episodes - start)
             if n not in envs:
-                envs[n] = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
-            env = envs[n]
-            space = env.single_action_space
-            if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-                raise ValueError(f"rollout supports 1-D Box action spaces, {env_id} has {space}")
+                envs[n] = _vector_env(spec, env_id, n, kwargs, "rollout")
+            env, space = envs[n]
             trajs += _run_chunk(env, range(seed + start, seed + start + n), policy, expert, beta, cap,
                                 space.shape[0], space.low, space.high)
     finally:
-        for env in envs.values():
+        for env, _ in envs.values():
             env.close()
     return trajs
 
@@ -320,20 +334,16 @@ def rollout_side_by_side(env_id: str, policies: Sequence, n_episodes: int, seed:
         expert = _as_callable(expert, "expert")
     kwargs, max_steps, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
 
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
     per_chunk = len(fns) if ensemble is not None else max(1, num_envs // n_episodes)  # an ensemble: one chunk
     out: list[list[Trajectory]] = []
-    envs: dict[int, gymnasium.vector.VectorEnv] = {}
+    envs: dict[int, tuple] = {}
     try:
         for start in range(0, len(fns), per_chunk):
             group = fns[start : start + per_chunk]
             n = len(group) * n_episodes
             if n not in envs:
-                envs[n] = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
-            env = envs[n]
-            space = env.single_action_space
-            if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-                raise ValueError(f"rollout_side_by_side supports 1-D Box action spaces, {env_id} has {space}")
+                envs[n] = _vector_env(spec, env_id, n, kwargs, "rollout_side_by_side")
+            env, space = envs[n]
             act_dim = space.shape[0]
             blocks = (_EnsembleBlocks(ensemble, n_episodes) if ensemble is not None
                       else _Blocks(group, n_episodes, act_dim, next(iter(uses_state))))
@@ -341,7 +351,7 @@ def rollout_side_by_side(env_id: str, policies: Sequence, n_episodes: int, seed:
             trajs = _run_chunk(env, seeds, blocks, expert, 0.0, cap, act_dim, space.low, space.high)
             out += [trajs[i * n_episodes : (i + 1) * n_episodes] for i in range(len(group))]
     finally:
-        for env in envs.values():
+        for env, _ in envs.values():
             env.close()
     return out
 
@@ -473,19 +483,13 @@ def rollout_seeds(env_id: str, policy, env_seeds: Sequence[int], expert=None, *,
         ``len(env_seeds)`` `Trajectory`, in the order of ``env_seeds``.
     """
     spec = _check_env_id(env_id)
-    if isinstance(env_seeds, (str, bytes)) or not isinstance(env_seeds, (Sequence, np.ndarray)) or len(env_seeds) == 0:
-        raise ValueError(f"env_seeds must be a non-empty sequence of ints >= 0, got {env_seeds!r}")
-    seeds = [_check_count(s, "env_seeds[j]", 0) for s in np.asarray(env_seeds).tolist()]
+    seeds = _check_env_seeds(env_seeds)
     policy = _as_callable(policy, "policy")
     if expert is not None:
         expert = _as_callable(expert, "expert")
     kwargs, _, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
-    env = gymnasium.make_vec(env_id, num_envs=len(seeds), vectorization_mode=mode, **kwargs)
+    env, space = _vector_env(spec, env_id, len(seeds), kwargs, "rollout_seeds")
     try:
-        space = env.single_action_space
-        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-            raise ValueError(f"rollout_seeds supports 1-D Box action spaces, {env_id} has {space}")
         return _run_chunk(env, seeds, policy, expert, 0.0, cap, space.shape[0], space.low, space.high)
     finally:
         env.close()
@@ -508,20 +512,14 @@ def episode_ends(env_id: str, policy, env_seeds: Sequence[int], *, env_kwargs: d
         ``env_seeds``; equal to ``[len(t) for t in trajs]`` and ``[t.terminated for t in trajs]``.
     """
     spec = _check_env_id(env_id)
-    if isinstance(env_seeds, (str, bytes)) or not isinstance(env_seeds, (Sequence, np.ndarray)) or len(env_seeds) == 0:
-        raise ValueError(f"env_seeds must be a non-empty sequence of ints >= 0, got {env_seeds!r}")
-    seeds = [_check_count(s, "env_seeds[j]", 0) for s in np.asarray(env_seeds).tolist()]
+    seeds = _check_env_seeds(env_seeds)
     fn = _as_callable(policy, "policy")
     if getattr(fn, "uses_state", False):
         raise TypeError("episode_ends runs learners on observations, not experts (uses_state=True): use rollout")
     kwargs, _, cap = _episode_cap(spec, env_id, env_kwargs, max_steps)
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
     n = len(seeds)
-    env = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode=mode, **kwargs)
+    env, space = _vector_env(spec, env_id, n, kwargs, "episode_ends")
     try:
-        space = env.single_action_space
-        if not isinstance(space, gymnasium.spaces.Box) or len(space.shape) != 1:
-            raise ValueError(f"episode_ends supports 1-D Box action spaces, {env_id} has {space}")
         obs, _ = env.reset(seed=seeds)
         if hasattr(fn, "reset"):
             _reset_stateful(fn, seeds, stream=1)
